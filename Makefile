@@ -1,0 +1,36 @@
+# modsoccer: `make run` and `make test` set up on first use, so each is one command on a fresh
+# machine. Rendering is off-screen through EGL (Mesa's llvmpipe on a CPU-only machine).
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= out
+
+.PHONY: setup run test bench lint clean
+
+$(STAMP): pyproject.toml
+	@if [ -n "$$CI" ] || [ "$$(id -u)" = 0 ]; then ./.ci/system-deps; fi
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	@mkdir -p $(OUT)
+	$(BIN)/modsoccer rollout --task shoot_avoid --seed 0 --steps 300 --policy chase --video $(OUT)/rollout.mp4
+	@echo "video written to $(OUT)/rollout.mp4"
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/modsoccer bench --json
+
+lint: $(STAMP)
+	$(BIN)/ruff check modsoccer tasks tests
+	$(BIN)/ruff format --check modsoccer tasks tests
+
+clean:
+	rm -rf $(VENV) build dist *.egg-info $(OUT)

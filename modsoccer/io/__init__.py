@@ -1,0 +1,1 @@
+"""Files modsoccer writes: always to a temporary name first, renamed when complete."""

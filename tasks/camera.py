@@ -1,0 +1,74 @@
+"""Off-screen camera rendering that reuses its scene between frames.
+
+``dm_control.composer``'s ``MJCFCamera`` builds a new ``mjvScene`` for every frame, which on
+Mesa's llvmpipe costs about as much as the render itself. :class:`FastCamera` keeps one
+``dm_control.mujoco.Camera`` per physics instance and only updates and renders it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control.composer.observation import observable
+from dm_control.mujoco import engine
+from dm_env import specs
+
+
+def _unlit(physics, scene) -> None:
+    """Drop the scene's lights: every material then shows its exact (emissive) rgba."""
+    scene.ptr.nlight = 0
+
+
+def camera(physics, element, height: int, width: int, lit: bool = False) -> engine.Camera:
+    """A persistent renderer for an MJCF camera element (or a camera name).
+
+    Args:
+        physics: The physics to render.
+        element: An MJCF ``camera`` element, or a camera's full name.
+        height: Image height, pixels.
+        width: Image width, pixels.
+        lit: Keep the scene's lights (for the overview); robot cameras render unlit, so that
+            colours do not depend on pose or lighting.
+
+    """
+    camera_id = element if isinstance(element, str) else physics.bind(element).element_id
+    return engine.Camera(
+        physics,
+        height=height,
+        width=width,
+        camera_id=camera_id,
+        scene_callback=None if lit else _unlit,
+    )
+
+
+def render(cam: engine.Camera, segmentation: bool = False) -> np.ndarray:
+    """One frame: (H, W, 3) uint8 RGB, or (H, W, 2) int32 (object id, object type).
+
+    The image is copied out of the renderer's buffer, so the next frame never changes it.
+    """
+    return np.ascontiguousarray(cam.render(segmentation=segmentation))
+
+
+class FastCamera(observable.Observable):
+    """The robot-camera observable: RGB frames from a persistent :func:`camera`."""
+
+    def __init__(self, element, height: int, width: int) -> None:
+        super().__init__(
+            update_interval=1, buffer_size=None, delay=None, aggregator=None, corruptor=None
+        )
+        self._element = element
+        self._height = height
+        self._width = width
+        self._cache: tuple[object, engine.Camera] | None = None
+
+    @property
+    def array_spec(self) -> specs.Array:
+        """(H, W, 3) uint8."""
+        return specs.Array((self._height, self._width, 3), np.uint8, name="camera")
+
+    def _callable(self, physics):
+        # Called at every reset; build the renderer once per compiled model.
+        model = physics.model.ptr
+        if self._cache is None or self._cache[0] is not model:
+            self._cache = (model, camera(physics, self._element, self._height, self._width))
+        cam = self._cache[1]
+        return lambda: render(cam)

@@ -1,0 +1,329 @@
+"""The soccer tasks: ``shoot``, ``avoid`` and ``shoot_avoid``, one composer task class.
+
+Each control step the car holds one of the seven primitives in :data:`modsoccer.ACTIONS`; the
+keeper follows the rule in :mod:`modsoccer.tasks.keeper`. Events are recorded after every
+physics substep, so that a contact shorter than a control step is never missed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+from modsoccer.tasks import keeper as keeper_rule
+from modsoccer.tasks.camera import FastCamera
+from modsoccer.tasks.props import Ball, Car, Field, Goal, Keeper
+
+from modsoccer.actions import PRIMITIVES
+
+FIELD_HALF_LENGTH = 1.8  # metres, centre to goal line (mjcf/field/README.md)
+FIELD_HALF_WIDTH = 1.2  # metres, centre to touch line
+
+
+@dataclass(frozen=True)
+class StartSettings:
+    """Where an episode starts; every draw comes from the episode's seed.
+
+    The car starts in its own half, roughly facing the target goal; the ball starts in front of
+    it, inside the field; the keeper starts in front of the target goal, facing the field.
+
+    Attributes:
+        car_x: Range of the car's x, metres (the target goal line is at +1.8).
+        car_y: Range of the car's y, metres.
+        car_yaw: Range of the car's heading, radians (0 faces the target goal).
+        ball_distance: Range of the ball's distance ahead of the car's centre, metres.
+        ball_bearing: Range of the ball's bearing from the car's heading, radians.
+        keeper_x: Range of the keeper's x, metres.
+        keeper_y: Range of the keeper's y, metres.
+        keeper_yaw_noise: Half-range of the keeper's heading around pi (facing the field).
+
+    """
+
+    car_x: tuple[float, float] = (-1.5, 0.0)
+    car_y: tuple[float, float] = (-0.9, 0.9)
+    car_yaw: tuple[float, float] = (-math.pi / 3, math.pi / 3)
+    ball_distance: tuple[float, float] = (0.45, 1.0)
+    ball_bearing: tuple[float, float] = (-0.5, 0.5)
+    keeper_x: tuple[float, float] = (1.2, 1.6)
+    keeper_y: tuple[float, float] = (-0.4, 0.4)
+    keeper_yaw_noise: float = 0.3
+
+
+@dataclass(frozen=True)
+class TaskSettings:
+    """Everything a task is built from.
+
+    Attributes:
+        camera_width: Robot-camera image width, pixels.
+        camera_height: Robot-camera image height, pixels. MuJoCo's ``fovy`` (60 degrees) is
+            vertical, so a 67 degree horizontal view needs width/height = tan(33.5)/tan(30)
+            = 1.146:
+            128 x 112 (1.143). 128 x 112 rather than 160 x 140 keeps ``env.step`` above 600/s
+            on one core (render 0.82 against 0.95 ms, measured by ``modsoccer bench``).
+        control_timestep: How long one primitive is held, seconds. 0.1 s: the car covers 5 cm
+            and turns up to 8 degrees, fine enough that one discrete state lasts several steps
+            (the macro-action repeats the primitive until the state changes).
+        time_limit: Episode length, seconds.
+        forward_speed: Wheel-rim speed of the drive primitives, m/s.
+        steer_angle: Front-wheel steering angle of the turning primitives, radians (the rear
+            wheels take the opposite angle).
+        goal_reward: Reward for a goal (paper: 1).
+        collision_reward: Reward for each control step with car-keeper contact (paper: -0.3).
+        ball_damping: Damping of the ball's rotation, N m s/rad: rolling resistance, so that a
+            kicked ball slows and stops on the carpet.
+        start: Start-pose ranges.
+        keeper: Keeper behaviour.
+
+    """
+
+    camera_width: int = 128
+    camera_height: int = 112
+    control_timestep: float = 0.1
+    time_limit: float = 60.0
+    forward_speed: float = 0.5
+    steer_angle: float = 0.35
+    goal_reward: float = 1.0
+    collision_reward: float = -0.3
+    ball_damping: float = 2e-4
+    start: StartSettings = field(default_factory=StartSettings)
+    keeper: keeper_rule.KeeperSettings = field(default_factory=keeper_rule.KeeperSettings)
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def _quat_yaw(q: np.ndarray) -> float:
+    w, x, y, z = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class SoccerTask(composer.Task):
+    """Car, optional ball, optional keeper, and two goals on the field.
+
+    Action Space:
+        An ``int`` in ``[0, 7)``: an index into :data:`modsoccer.ACTIONS`.
+
+    Observation Space:
+        ============  =============  ======  ==========================================
+        key           shape          dtype   meaning
+        ============  =============  ======  ==========================================
+        camera        (H, W, 3)      uint8   the robot camera's image
+        car_pose      (3,)           float   car x, y (m) and yaw (rad), field frame
+        ball_pos      (2,)           float   ball x, y (m); NaN in a task with no ball
+        keeper_pose   (3,)           float   keeper x, y, yaw; NaN in a task without it
+        scored        ()             bool    the ball entered the target goal this step
+        collided      ()             bool    the car touched the keeper this step
+        ============  =============  ======  ==========================================
+
+        Everything but ``camera`` is privileged: for analysis and logging, not for learners.
+
+    Reward:
+        ``goal_reward`` when ``scored``, plus ``collision_reward`` when ``collided``.
+
+    Episode End:
+        On a goal (discount 0), when the ball's centre leaves the field other than into the
+        target goal (discount 0), or at ``time_limit`` (discount 1: a truncation).
+    """
+
+    def __init__(self, settings: TaskSettings, with_ball: bool, with_keeper: bool) -> None:
+        self.settings = settings
+        self._arena = Field()
+        self._car = Car()
+        self._arena.add_free_entity(self._car)
+        self._target_goal = Goal(name="target_goal", target=True)
+        self._own_goal = Goal(name="own_goal", target=False)
+        self._arena.attach(self._target_goal, attach_site=self._arena.goal_site("target_goal"))
+        self._arena.attach(self._own_goal, attach_site=self._arena.goal_site("own_goal"))
+        self._ball = Ball() if with_ball else None
+        if self._ball is not None:
+            self._arena.add_free_entity(self._ball)
+        self._keeper = Keeper() if with_keeper else None
+        if self._keeper is not None:
+            self._arena.attach(self._keeper)
+            # MuJoCo counts car-keeper contacts itself, each substep, at no Python cost.
+            self._arena.mjcf_model.sensor.add(
+                "contact",
+                name="car_keeper_contact",
+                subtree1=self._car.root_body,
+                subtree2=self._keeper.root_body,
+                data="found",
+                num=1,
+            )
+        self.set_timesteps(
+            control_timestep=settings.control_timestep,
+            physics_timestep=self._arena.mjcf_model.option.timestep,
+        )
+        self.keeper_chasing = False
+        self.keeper_sees_car = False
+        self._scored = False
+        self._collided = False
+        self._ball_out = False
+        self._build_observables()
+
+    # ----------------------------------------------------------------- structure
+    @property
+    def root_entity(self) -> Field:
+        """The field, to which everything is attached."""
+        return self._arena
+
+    @property
+    def car(self) -> Car:
+        """The learning robot."""
+        return self._car
+
+    @property
+    def has_ball(self) -> bool:
+        """Whether this task has a ball."""
+        return self._ball is not None
+
+    @property
+    def has_keeper(self) -> bool:
+        """Whether this task has a keeper."""
+        return self._keeper is not None
+
+    def _build_observables(self) -> None:
+        s = self.settings
+        camera = FastCamera(self._car.camera, height=s.camera_height, width=s.camera_width)
+        self._task_observables = {
+            "camera": camera,
+            "car_pose": observable.Generic(lambda physics: self._car_pose().copy()),
+            "ball_pos": observable.Generic(lambda physics: self._ball_pos().copy()),
+            "keeper_pose": observable.Generic(lambda physics: self._keeper_pose().copy()),
+            "scored": observable.Generic(lambda physics: np.bool_(self._scored)),
+            "collided": observable.Generic(lambda physics: np.bool_(self._collided)),
+        }
+        for obs in self._task_observables.values():
+            obs.enabled = True
+
+    @property
+    def task_observables(self) -> dict:
+        """The observation dict's sources, in the public contract's order."""
+        return self._task_observables
+
+    # ----------------------------------------------------------------- compile-time caches
+    def after_compile(self, physics, random_state) -> None:  # noqa: D102
+        model = physics.model.ptr
+        self._data = physics.data.ptr
+        self._car_joint = physics.bind(composer_freejoint(self._car)).element_id
+        self._car_qpos = model.jnt_qposadr[self._car_joint]
+        self._steer_ids = physics.bind(self._car.steer_actuators).element_id
+        self._drive_ids = physics.bind(self._car.drive_actuators).element_id
+        if self._ball is not None:
+            joint = physics.bind(composer_freejoint(self._ball)).element_id
+            self._ball_qpos = model.jnt_qposadr[joint]
+            dof = model.jnt_dofadr[joint]
+            physics.model.ptr.dof_damping[dof + 3 : dof + 6] = self.settings.ball_damping
+            self._ball_radius = self._ball.radius
+            # The target goal is not rotated, so its mouth is an axis-aligned box in the world.
+            mujoco.mj_kinematics(model, self._data)
+            mouth = physics.bind(self._target_goal.mouth)
+            centre, half = np.array(mouth.xpos), np.array(mouth.size)
+            self._mouth_box = ((centre - half).tolist(), (centre + half).tolist())
+        if self._keeper is not None:
+            joints = physics.bind(self._keeper.joints)
+            self._keeper_qpos = np.array(model.jnt_qposadr[joints.element_id])
+            self._keeper_act = physics.bind(self._keeper.actuators).element_id
+            sensor = self._arena.mjcf_model.sensor.contact["car_keeper_contact"]
+            self._contact_adr = int(model.sensor_adr[physics.bind(sensor).element_id])
+
+    # ----------------------------------------------------------------- episode
+    def initialize_episode(self, physics, random_state) -> None:  # noqa: D102
+        s = self.settings.start
+        self._data = physics.data.ptr
+        self._data.ctrl[:] = 0.0
+        car_x = random_state.uniform(*s.car_x)
+        car_y = random_state.uniform(*s.car_y)
+        car_yaw = random_state.uniform(*s.car_yaw)
+        self._car.set_pose(physics, position=[car_x, car_y, 0.0], quaternion=_yaw_quat(car_yaw))
+        if self._ball is not None:
+            d = random_state.uniform(*s.ball_distance)
+            b = car_yaw + random_state.uniform(*s.ball_bearing)
+            lim_x, lim_y = FIELD_HALF_LENGTH - 0.3, FIELD_HALF_WIDTH - 0.2
+            bx = float(np.clip(car_x + d * math.cos(b), -lim_x, lim_x))
+            by = float(np.clip(car_y + d * math.sin(b), -lim_y, lim_y))
+            self._ball.set_pose(
+                physics, position=[bx, by, self._ball_radius], quaternion=[1.0, 0.0, 0.0, 0.0]
+            )
+        if self._keeper is not None:
+            kx = random_state.uniform(*s.keeper_x)
+            ky = random_state.uniform(*s.keeper_y)
+            kyaw = math.pi + random_state.uniform(-s.keeper_yaw_noise, s.keeper_yaw_noise)
+            self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
+        self._scored = self._collided = self._ball_out = False
+        self.keeper_chasing = self.keeper_sees_car = False
+
+    def before_step(self, physics, action, random_state) -> None:  # noqa: D102
+        s = self.settings
+        primitive = PRIMITIVES[int(action)]
+        steer = s.steer_angle * primitive.steer
+        ctrl = self._data.ctrl
+        ctrl[self._steer_ids] = (steer, steer, -steer, -steer)
+        ctrl[self._drive_ids] = primitive.drive * s.forward_speed / 0.05  # wheel radius 0.05 m
+        if self._keeper is not None:
+            self._keeper_step(random_state)
+        self._scored = self._collided = False
+
+    def _keeper_step(self, random_state) -> None:
+        ks = self.settings.keeper
+        pose = tuple(self._keeper_pose())
+        car = tuple(self._car_pose()[:2])
+        draw = random_state.uniform()  # drawn every step: the stream does not depend on views
+        self.keeper_sees_car = keeper_rule.sees(pose, car, ks)
+        self.keeper_chasing = (
+            not ks.stationary and self.keeper_sees_car and draw < ks.chase_probability
+        )
+        speed, turn = keeper_rule.chase_command(pose, car, ks) if self.keeper_chasing else (0, 0)
+        yaw = pose[2]
+        self._data.ctrl[self._keeper_act] = (speed * math.cos(yaw), speed * math.sin(yaw), turn)
+
+    def after_substep(self, physics, random_state) -> None:  # noqa: D102
+        d = self._data
+        if self._keeper is not None and d.sensordata[self._contact_adr] > 0:
+            self._collided = True
+        if self._ball is not None and not self._scored:
+            x, y, z = d.qpos[self._ball_qpos : self._ball_qpos + 3].tolist()
+            lo, hi = self._mouth_box
+            self._scored = lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]
+            if not self._scored:
+                margin = self._ball_radius
+                self._ball_out = (
+                    abs(x) > FIELD_HALF_LENGTH + margin or abs(y) > FIELD_HALF_WIDTH + margin
+                )
+
+    # ----------------------------------------------------------------- poses
+    def _car_pose(self) -> np.ndarray:
+        q = self._data.qpos[self._car_qpos : self._car_qpos + 7]
+        return np.array([q[0], q[1], _quat_yaw(q[3:7])])
+
+    def _ball_pos(self) -> np.ndarray:
+        if self._ball is None:
+            return np.full(2, np.nan)
+        return np.array(self._data.qpos[self._ball_qpos : self._ball_qpos + 2])
+
+    def _keeper_pose(self) -> np.ndarray:
+        if self._keeper is None:
+            return np.full(3, np.nan)
+        return np.array(self._data.qpos[self._keeper_qpos])
+
+    # ----------------------------------------------------------------- outcome
+    def get_reward(self, physics) -> float:  # noqa: D102
+        s = self.settings
+        return float(s.goal_reward * self._scored + s.collision_reward * self._collided)
+
+    def should_terminate_episode(self, physics) -> bool:  # noqa: D102
+        return self._scored or self._ball_out
+
+    def get_discount(self, physics) -> float:  # noqa: D102
+        return 0.0 if (self._scored or self._ball_out) else 1.0
+
+
+def composer_freejoint(entity: composer.Entity):
+    """The free joint composer added on the entity's attachment frame."""
+    from dm_control import mjcf
+
+    return mjcf.get_frame_freejoint(entity.mjcf_model)
