@@ -89,6 +89,7 @@ class TaskSettings:
     goal_reward: float = 1.0
     collision_reward: float = -0.3
     ball_damping: float = 2e-4
+    render_camera: bool = True
     start: StartSettings = field(default_factory=StartSettings)
     keeper: keeper_rule.KeeperSettings = field(default_factory=keeper_rule.KeeperSettings)
 
@@ -199,11 +200,40 @@ class SoccerTask(composer.Task):
         }
         for obs in self._task_observables.values():
             obs.enabled = True
+        camera.enabled = s.render_camera
 
     @property
     def task_observables(self) -> dict:
         """The observation dict's sources, in the public contract's order."""
         return self._task_observables
+
+    def object_geoms(self, physics) -> dict[str, list[int]]:
+        """Ids of the geoms painted in each object's colour (for segmentation masks).
+
+        Keys: ``ball``, ``goal`` (the target goal), ``keeper``, ``lines``; an object the task
+        lacks maps to an empty list. Only geoms with the object's own material count: the
+        keeper's black wheels are not yellow, and the colour extractor rightly ignores them.
+        """
+        model = physics.model
+
+        def painted(entity, material: str) -> list[int]:
+            if entity is None:
+                return []
+            ids = physics.bind(entity.mjcf_model.find_all("geom")).element_id
+            # Materials are namespaced by model ("target_goal/target_goal"): match the last part.
+            return [
+                int(i)
+                for i in ids
+                if model.geom_matid[i] >= 0
+                and model.id2name(model.geom_matid[i], "material").split("/")[-1] == material
+            ]
+
+        return {
+            "ball": painted(self._ball, "ball"),
+            "goal": painted(self._target_goal, "target_goal"),
+            "keeper": painted(self._keeper, "keeper"),
+            "lines": painted(self._arena, "line"),
+        }
 
     # ----------------------------------------------------------------- compile-time caches
     def after_compile(self, physics, random_state) -> None:  # noqa: D102
