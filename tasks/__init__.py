@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 
-import dm_env
-from dm_control import composer
-from modsoccer.tasks.keeper import KeeperSettings
-from modsoccer.tasks.soccer import SoccerTask, StartSettings, TaskSettings
+from modsoccer import _gl
 
-from modsoccer.errors import UsageError
+# dm_control reads MUJOCO_GL when it is first imported: a bad value must be reported first.
+_gl.require_backend()
+
+import dm_env  # noqa: E402
+from dm_control import composer  # noqa: E402
+
+from modsoccer.errors import UsageError  # noqa: E402
+from modsoccer.tasks.keeper import KeeperSettings  # noqa: E402
+from modsoccer.tasks.soccer import SoccerTask, StartSettings, TaskSettings  # noqa: E402
 
 # Which objects each task has: (ball, keeper). Goals and field are always there.
 TASKS: dict[str, tuple[bool, bool]] = {
@@ -51,9 +56,6 @@ def settings_from_options(**options) -> TaskSettings:
 
 def load(task: str, seed: int | None = None, **options) -> dm_env.Environment:
     """A ready environment: see :func:`modsoccer.load`."""
-    from modsoccer import _gl
-
-    _gl.require_backend()
     settings = options.pop("settings", None) or settings_from_options(**options)
     return composer.Environment(
         build(task, settings),

@@ -14,11 +14,11 @@ import mujoco
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
+
+from modsoccer.actions import PRIMITIVES
 from modsoccer.tasks import keeper as keeper_rule
 from modsoccer.tasks.camera import FastCamera
 from modsoccer.tasks.props import Ball, Car, Field, Goal, Keeper
-
-from modsoccer.actions import PRIMITIVES
 
 FIELD_HALF_LENGTH = 1.8  # metres, centre to goal line (mjcf/field/README.md)
 FIELD_HALF_WIDTH = 1.2  # metres, centre to touch line
@@ -135,14 +135,14 @@ class SoccerTask(composer.Task):
         self.settings = settings
         self._arena = Field()
         self._car = Car()
-        self._arena.add_free_entity(self._car)
+        _add_free(self._arena, self._car)
         self._target_goal = Goal(name="target_goal", target=True)
         self._own_goal = Goal(name="own_goal", target=False)
         self._arena.attach(self._target_goal, attach_site=self._arena.goal_site("target_goal"))
         self._arena.attach(self._own_goal, attach_site=self._arena.goal_site("own_goal"))
         self._ball = Ball() if with_ball else None
         if self._ball is not None:
-            self._arena.add_free_entity(self._ball)
+            _add_free(self._arena, self._ball)
         self._keeper = Keeper() if with_keeper else None
         if self._keeper is not None:
             self._arena.attach(self._keeper)
@@ -350,6 +350,11 @@ class SoccerTask(composer.Task):
 
     def get_discount(self, physics) -> float:  # noqa: D102
         return 0.0 if (self._scored or self._ball_out) else 1.0
+
+
+def _add_free(arena: composer.Arena, entity: composer.Entity) -> None:
+    """Attach ``entity`` with a named free joint (composer's own leaves it unnamed)."""
+    arena.attach(entity).add("freejoint", name="free")
 
 
 def composer_freejoint(entity: composer.Entity):

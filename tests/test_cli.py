@@ -1,0 +1,94 @@
+"""The command line: bad input exits 2 with one line; rollout writes a real H.264 MP4."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from modsoccer.cli import main
+from modsoccer.io.video import probe
+
+
+def cli(*args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "modsoccer.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["rollout", "--task", "dribble"], "unknown task 'dribble'"),
+        (["rollout", "--steps", "-5"], "--steps must be a positive"),
+        (["rollout", "--steps", "ten"], "invalid int value"),
+        (["rollout", "--video", "/no/such/folder/x.mp4"], "does not exist"),
+        (["rollout", "--policy", "magic"], "unknown policy"),
+        (["nosuchcommand"], "invalid choice"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_unwritable_folder_is_refused(tmp_path, capsys):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o500)
+    if os.access(folder, os.W_OK):  # root ignores permission bits
+        pytest.skip("running as root: every folder is writable")
+    assert main(["rollout", "--video", str(folder / "x.mp4")]) == 2
+
+
+def test_rollout_writes_h264_mp4_and_no_partial(tmp_path):
+    out = tmp_path / "episode.mp4"
+    proc = cli(
+        "rollout",
+        "--task",
+        "shoot_avoid",
+        "--seed",
+        "0",
+        "--steps",
+        "30",
+        "--video",
+        str(out),
+        "--json",
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary["steps"] == 30
+    info = probe(out)
+    assert info["codec"].startswith("h264") and info["pix_fmt"].startswith("yuv420p")
+    assert info["frames"] == 30
+    assert [p.name for p in tmp_path.iterdir()] == ["episode.mp4"]
+
+
+def test_failed_video_leaves_no_file(tmp_path, monkeypatch):
+    from modsoccer.io import video
+
+    out = tmp_path / "broken.mp4"
+
+    def frames():
+        yield __import__("numpy").zeros((8, 8, 3), "uint8")
+        raise RuntimeError("renderer died")
+
+    with pytest.raises(RuntimeError):
+        video.write_mp4(out, frames(), fps=10)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_every_command_has_help():
+    from modsoccer.cli import COMMAND_MODULES
+
+    for module in COMMAND_MODULES:
+        name = module.rsplit(".", 1)[-1]
+        proc = cli(name, "--help", timeout=60)
+        assert proc.returncode == 0 and "usage" in proc.stdout

@@ -1,0 +1,58 @@
+"""Choosing the off-screen GL backend, and the messages when it cannot be had."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from modsoccer import _gl
+
+
+def finder(*present: str):
+    return lambda name: f"lib{name}.so" if name in present else None
+
+
+def test_unset_prefers_egl_then_osmesa():
+    env: dict[str, str] = {}
+    assert _gl.select_backend(env, finder("EGL", "OSMesa")) == ("egl", None)
+    assert env["MUJOCO_GL"] == "egl" and env["PYOPENGL_PLATFORM"] == "egl"
+    env = {}
+    assert _gl.select_backend(env, finder("OSMesa")) == ("osmesa", None)
+
+
+def test_unknown_backend_is_named_in_one_line():
+    backend, problem = _gl.select_backend({"MUJOCO_GL": "glfw"}, finder("EGL"))
+    assert backend is None
+    assert "MUJOCO_GL='glfw' is not supported" in problem and "\n" not in problem
+
+
+def test_missing_osmesa_says_what_to_install():
+    backend, problem = _gl.select_backend({"MUJOCO_GL": "osmesa"}, finder("EGL"))
+    assert backend is None and "libosmesa6" in problem and "\n" not in problem
+
+
+def test_no_gl_at_all_says_what_to_install():
+    _, problem = _gl.select_backend({}, finder())
+    assert "libegl1" in problem and "libosmesa6" in problem
+
+
+@pytest.mark.parametrize("value", ["bogus", "osmesa"])
+def test_command_line_exits_2_with_the_message(value, tmp_path):
+    if value == "osmesa" and _gl.ctypes.util.find_library("OSMesa"):
+        pytest.skip("libOSMesa is installed here")
+    env = dict(os.environ, MUJOCO_GL=value)
+    out = tmp_path / "x.mp4"
+    proc = subprocess.run(
+        [sys.executable, "-m", "modsoccer.cli", "rollout", "--steps", "2", "--video", str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "MUJOCO_GL" in lines[0]
+    assert not out.exists()

@@ -1,0 +1,192 @@
+"""Task behaviour: goals, collisions, the keeper's rule, determinism, specs, warnings."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import modsoccer
+from modsoccer.tasks import KeeperSettings, StartSettings
+from tests.conftest import set_car
+
+STOP = modsoccer.ACTIONS.index("stop")
+
+
+def place_ball(env, x: float, y: float) -> None:
+    env.task._ball.set_pose(env.physics, position=[x, y, 0.1], quaternion=[1, 0, 0, 0])
+    env.physics.forward()
+
+
+def test_ball_inside_goal_box_scores(shoot_env):
+    shoot_env.reset()
+    place_ball(shoot_env, 1.95, 0.1)
+    ts = shoot_env.step(STOP)
+    assert ts.observation["scored"] and ts.reward == 1.0 and ts.last() and ts.discount == 0.0
+
+
+def test_ball_beside_the_post_does_not_score(shoot_env):
+    shoot_env.reset()
+    place_ball(shoot_env, 1.95, 0.65)  # beyond the goal line, outside the post
+    ts = shoot_env.step(STOP)
+    assert not ts.observation["scored"] and ts.reward == 0.0
+    assert ts.last()  # the ball left the field
+
+
+def test_ball_on_the_line_is_not_yet_a_goal(shoot_env):
+    shoot_env.reset()
+    place_ball(shoot_env, 1.85, 0.0)  # centre past the line, but not the whole ball
+    ts = shoot_env.step(STOP)
+    assert not ts.observation["scored"]
+
+
+def test_ball_in_play_does_not_end_episode(shoot_env):
+    shoot_env.reset()
+    place_ball(shoot_env, 0.5, 0.5)
+    ts = shoot_env.step(STOP)
+    assert not ts.last() and not ts.observation["scored"]
+
+
+def keeper_env(**keeper):
+    start = StartSettings(keeper_x=(1.0, 1.0), keeper_y=(0.0, 0.0), keeper_yaw_noise=0.0)
+    return modsoccer.load("avoid", seed=0, start=start, keeper=KeeperSettings(**keeper))
+
+
+def test_keeper_driven_into_the_car_collides():
+    env = keeper_env(chase_probability=1.0)
+    env.reset()
+    set_car(env, 0.2, 0.0, 0.0)  # 0.8 m in front of the keeper, which faces -x
+    collided = []
+    for _ in range(60):
+        ts = env.step(STOP)
+        collided.append(bool(ts.observation["collided"]))
+    assert any(collided)
+    assert ts.reward == pytest.approx(-0.3) or not collided[-1]
+
+
+def test_keeper_chases_with_probability_0_6_when_car_in_view():
+    env = keeper_env()
+    env.reset()
+    set_car(env, -0.5, 0.0, 0.0)
+    seen = chased = 0
+    for _ in range(400):
+        env.step(STOP)
+        seen += env.task.keeper_sees_car
+        chased += env.task.keeper_chasing
+    assert seen > 300
+    assert abs(chased / seen - 0.6) < 0.1
+
+
+def test_keeper_never_chases_a_car_out_of_view():
+    env = keeper_env()
+    env.reset()
+    set_car(env, 1.5, 0.9, 0.0)  # behind-left of the keeper, outside its 67 degree view
+    for _ in range(200):
+        env.step(STOP)
+        assert not env.task.keeper_chasing
+    assert np.allclose(env.task._keeper_pose()[:2], [1.0, 0.0], atol=1e-3)
+
+
+def test_stationary_keeper_never_moves():
+    env = keeper_env(stationary=True)
+    env.reset()
+    set_car(env, 0.2, 0.0, 0.0)
+    for _ in range(50):
+        env.step(STOP)
+    assert np.allclose(env.task._keeper_pose()[:2], [1.0, 0.0], atol=1e-3)
+
+
+@pytest.mark.parametrize("task", ["shoot", "avoid", "shoot_avoid"])
+def test_ten_seconds_of_random_control_raise_no_warning(task):
+    env = modsoccer.load(task, seed=1, time_limit=10.0, render_camera=False)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        ts = env.reset()
+        while not ts.last():
+            ts = env.step(int(rng.integers(len(modsoccer.ACTIONS))))
+        warnings = env.physics.data.ptr.warning
+        assert sum(w.number for w in warnings) == 0
+
+
+@pytest.mark.parametrize("task", ["shoot", "avoid", "shoot_avoid"])
+def test_every_element_is_named(task):
+    env = modsoccer.load(task, seed=0, render_camera=False)
+    env.reset()
+    m = env.physics.model.ptr
+    counts = {
+        mujoco.mjtObj.mjOBJ_BODY: m.nbody,
+        mujoco.mjtObj.mjOBJ_GEOM: m.ngeom,
+        mujoco.mjtObj.mjOBJ_JOINT: m.njnt,
+        mujoco.mjtObj.mjOBJ_SITE: m.nsite,
+        mujoco.mjtObj.mjOBJ_CAMERA: m.ncam,
+        mujoco.mjtObj.mjOBJ_ACTUATOR: m.nu,
+        mujoco.mjtObj.mjOBJ_MATERIAL: m.nmat,
+        mujoco.mjtObj.mjOBJ_LIGHT: m.nlight,
+        mujoco.mjtObj.mjOBJ_SENSOR: m.nsensor,
+    }
+    unnamed = [
+        (obj.name, i)
+        for obj, n in counts.items()
+        for i in range(n)
+        if not mujoco.mj_id2name(m, obj, i)
+    ]
+    assert unnamed == []
+
+
+def run(seed: int, steps: int = 100):
+    env = modsoccer.load("shoot_avoid", seed=seed)
+    rng = np.random.default_rng(7)
+    obs = [env.reset().observation]
+    for _ in range(steps):
+        ts = env.step(int(rng.integers(len(modsoccer.ACTIONS))))
+        obs.append(ts.observation)
+        if ts.last():
+            obs.append(env.reset().observation)
+    env.close()
+    return obs
+
+
+def test_same_seed_same_observations_bit_for_bit():
+    a, b = run(5), run(5)
+    assert len(a) == len(b)
+    for oa, ob in zip(a, b, strict=True):
+        for key in oa:
+            assert oa[key].tobytes() == ob[key].tobytes(), key
+
+
+def test_different_seeds_start_differently():
+    starts = {tuple(np.round(run(s, steps=0)[0]["car_pose"], 6)) for s in range(4)}
+    assert len(starts) == 4
+
+
+@pytest.mark.parametrize("task", ["shoot", "avoid", "shoot_avoid"])
+def test_observations_match_spec(task):
+    env = modsoccer.load(task, seed=0)
+    spec = env.observation_spec()
+    assert list(spec) == ["camera", "car_pose", "ball_pos", "keeper_pose", "scored", "collided"]
+    ts = env.reset()
+    for _ in range(3):
+        for key, s in spec.items():
+            s.validate(ts.observation[key])
+        ts = env.step(0)
+    has_ball, has_keeper = modsoccer.tasks.TASKS[task]
+    assert np.isnan(ts.observation["ball_pos"]).any() != has_ball
+    assert np.isnan(ts.observation["keeper_pose"]).any() != has_keeper
+
+
+def test_ball_starts_in_front_of_the_car_inside_the_field():
+    env = modsoccer.load("shoot", seed=0, render_camera=False)
+    for _ in range(20):
+        obs = env.reset().observation
+        x, y, yaw = obs["car_pose"]
+        bx, by = obs["ball_pos"]
+        assert abs(bx) < 1.8 and abs(by) < 1.2
+        bearing = math.atan2(by - y, bx - x) - yaw
+        assert math.cos(bearing) > 0  # ahead of the car
+
+
+def test_unknown_option_is_refused():
+    with pytest.raises(modsoccer.UsageError, match="unknown task option"):
+        modsoccer.load("shoot", camera_widht=10)
