@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
@@ -39,13 +38,13 @@ def test_bad_input_exits_2_with_one_line(args, message, capsys):
     assert len(err) == 1 and message in err[0]
 
 
-def test_unwritable_folder_is_refused(tmp_path, capsys):
-    folder = tmp_path / "ro"
-    folder.mkdir()
-    folder.chmod(0o500)
-    if os.access(folder, os.W_OK):  # root ignores permission bits
-        pytest.skip("running as root: every folder is writable")
-    assert main(["rollout", "--video", str(folder / "x.mp4")]) == 2
+def test_path_under_a_file_is_refused(tmp_path, capsys):
+    blocker = tmp_path / "notafolder"
+    blocker.write_text("x")
+    assert main(["rollout", "--steps", "1", "--video", str(blocker / "x.mp4")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert main(["rollout", "--steps", "1", "--video", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
 
 
 def test_rollout_writes_h264_mp4_and_no_partial(tmp_path):

@@ -1,0 +1,134 @@
+"""Macro-actions (paper, section 5.2): one action is one primitive repeated until the
+discrete state changes, the fix for the "state-action deviation" problem.
+
+A single 0.1 s primitive rarely changes a coarse visual state, so one-step Q-learning would
+see mostly self-transitions. Repeating the primitive until the state changes makes every
+learning step a real transition. Two guards end an action early: a cap on primitives, and a
+stall check (the percept has not changed for a number of primitives: the car is stopped, or
+pushing against a wall).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import dm_env
+
+from modsoccer.percept import Percept
+from modsoccer.perception import Perceive
+
+
+@dataclass(frozen=True)
+class MacroSettings:
+    """When a macro-action ends.
+
+    Attributes:
+        max_primitives: Cap on primitives an action (3 s of 0.1 s primitives).
+        stall_primitives: End the action when the percept has not changed for this many
+            primitives in a row (the robot knows only its camera, so "not moving" is "nothing
+            in the image moves").
+    """
+
+    max_primitives: int = 30
+    stall_primitives: int = 5
+
+
+@dataclass(frozen=True)
+class MacroStep:
+    """What one macro-action did.
+
+    Attributes:
+        state: Discrete state after the action.
+        reward: Sum of the primitives' rewards.
+        k: Number of primitives taken.
+        scored: A goal was scored during the action.
+        collisions: Control steps with car-keeper contact during the action.
+        last: The episode ended (goal, ball out, or time limit).
+        discount: The environment's discount at the end (0 at a true terminal, 1 otherwise).
+        percept: The last percept.
+        timestep: The last environment timestep (its observation holds privileged poses).
+    """
+
+    state: int
+    reward: float
+    k: int
+    scored: bool
+    collisions: int
+    last: bool
+    discount: float
+    percept: Percept
+    timestep: dm_env.TimeStep
+
+
+class MacroEnv:
+    """An environment seen through a state space, stepped one macro-action at a time.
+
+    Args:
+        env: A modsoccer environment.
+        perceive: Turns a timestep into a :class:`Percept` (see :func:`perception.open_env`).
+        space: A state space with ``encode(percept)`` and ``reset()``.
+        settings: When an action ends.
+    """
+
+    def __init__(
+        self,
+        env: dm_env.Environment,
+        perceive: Perceive,
+        space,
+        settings: MacroSettings | None = None,
+    ) -> None:
+        self.env = env
+        self.perceive = perceive
+        self.space = space
+        self.settings = settings or MacroSettings()
+        self.timestep: dm_env.TimeStep | None = None
+        self.state: int | None = None
+        self.primitives = 0  # primitives this episode
+
+    def reset(self) -> int:
+        """Start an episode; returns its first state."""
+        self.space.reset()
+        self.timestep = self.env.reset()
+        self.state = self.space.encode(self.perceive(self.timestep))
+        self.primitives = 0
+        return self.state
+
+    def step(self, action: int) -> MacroStep:
+        """Repeat primitive ``action`` until the state changes, the cap, a stall or the end."""
+        s = self.settings
+        start = self.state
+        reward = 0.0
+        scored = False
+        collisions = k = unchanged = 0
+        previous = None
+        while True:
+            ts = self.env.step(action)
+            k += 1
+            reward += float(ts.reward)
+            obs = ts.observation
+            scored |= bool(obs["scored"])
+            collisions += int(obs["collided"])
+            percept = self.perceive(ts)
+            state = self.space.encode(percept)
+            unchanged = unchanged + 1 if percept == previous else 0
+            previous = percept
+            if (
+                ts.last()
+                or state != start
+                or k >= s.max_primitives
+                or unchanged >= s.stall_primitives
+            ):
+                break
+        self.timestep, self.state = ts, state
+        self.primitives += k
+        return MacroStep(
+            state=state,
+            reward=reward,
+            k=k,
+            scored=scored,
+            collisions=collisions,
+            last=ts.last(),
+            discount=float(ts.discount),
+            percept=percept,
+            timestep=ts,
+        )

@@ -1,0 +1,53 @@
+"""One switch between the two ways of perceiving: ``camera`` (render, then HSV extraction)
+and ``projected`` (the same :class:`~modsoccer.percept.Percept` from poses, no rendering).
+
+Every learner and experiment opens its environment through :func:`open_env`, so the setting
+``perception="camera" | "projected"`` means the same thing everywhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import dm_env
+
+from modsoccer.errors import UsageError
+from modsoccer.percept import Percept
+
+PERCEPTIONS = ("camera", "projected")
+
+Perceive = Callable[[dm_env.TimeStep], Percept]
+
+
+def check_perception(perception: str) -> str:
+    """Return ``perception`` if known, else raise a one-line :class:`UsageError`."""
+    if perception not in PERCEPTIONS:
+        raise UsageError(f"unknown perception {perception!r}: choose camera or projected")
+    return perception
+
+
+def open_env(task: str, seed: int | None, perception: str = "camera", **options):
+    """An environment and the function that turns its timesteps into percepts.
+
+    Args:
+        task: ``shoot``, ``avoid`` or ``shoot_avoid``.
+        seed: The environment's seed.
+        perception: ``camera`` renders the robot camera and extracts HSV blobs; ``projected``
+            skips rendering and projects the objects through the camera model.
+        **options: :class:`modsoccer.tasks.TaskSettings` fields.
+
+    Returns:
+        ``(env, perceive)``; call ``perceive(timestep)`` after each reset or step.
+    """
+    import modsoccer
+
+    check_perception(perception)
+    env = modsoccer.load(task, seed=seed, render_camera=perception == "camera", **options)
+    if perception == "camera":
+        from modsoccer import vision
+
+        return env, lambda timestep: vision.extract(timestep.observation["camera"])
+    from modsoccer.projection import Projector
+
+    projector = Projector(env)
+    return env, lambda timestep: projector.percept(env.physics)
