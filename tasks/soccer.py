@@ -7,6 +7,7 @@ physics substep, so that a contact shorter than a control step is never missed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -51,6 +52,9 @@ class StartSettings:
     keeper_x: tuple[float, float] = (1.2, 1.6)
     keeper_y: tuple[float, float] = (-0.4, 0.4)
     keeper_yaw_noise: float = 0.3
+    mission_goal_distance: tuple[float, float] | None = None
+    mission_goal_angle: tuple[float, float] = (-0.6, 0.6)
+    mission_heading_noise: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -266,6 +270,30 @@ class SoccerTask(composer.Task):
         s = self.settings.start
         self._data = physics.data.ptr
         self._data.ctrl[:] = 0.0
+        if s.mission_goal_distance is not None:
+            self._place_mission(physics, random_state, s)
+        else:
+            self._place_open(physics, random_state, s)
+        if self._keeper is not None:
+            kx = random_state.uniform(*s.keeper_x)
+            ky = random_state.uniform(*s.keeper_y)
+            kyaw = math.pi + random_state.uniform(-s.keeper_yaw_noise, s.keeper_yaw_noise)
+            self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
+        self._scored = self._collided = self._ball_out = False
+        self.keeper_chasing = self.keeper_sees_car = False
+
+    def set_start(self, start: StartSettings) -> None:
+        """Use ``start`` from the next episode on (a curriculum moves it as learning goes)."""
+        self.settings = dataclasses.replace(self.settings, start=start)
+
+    def _place_ball(self, physics, x: float, y: float) -> None:
+        if self._ball is not None:
+            self._ball.set_pose(
+                physics, position=[x, y, self._ball_radius], quaternion=[1.0, 0.0, 0.0, 0.0]
+            )
+
+    def _place_open(self, physics, random_state, s: StartSettings) -> None:
+        """Car in its own half roughly facing the target goal, ball ahead of it."""
         car_x = random_state.uniform(*s.car_x)
         car_y = random_state.uniform(*s.car_y)
         car_yaw = random_state.uniform(*s.car_yaw)
@@ -276,16 +304,23 @@ class SoccerTask(composer.Task):
             lim_x, lim_y = FIELD_HALF_LENGTH - 0.3, FIELD_HALF_WIDTH - 0.2
             bx = float(np.clip(car_x + d * math.cos(b), -lim_x, lim_x))
             by = float(np.clip(car_y + d * math.sin(b), -lim_y, lim_y))
-            self._ball.set_pose(
-                physics, position=[bx, by, self._ball_radius], quaternion=[1.0, 0.0, 0.0, 0.0]
-            )
-        if self._keeper is not None:
-            kx = random_state.uniform(*s.keeper_x)
-            ky = random_state.uniform(*s.keeper_y)
-            kyaw = math.pi + random_state.uniform(-s.keeper_yaw_noise, s.keeper_yaw_noise)
-            self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
-        self._scored = self._collided = self._ball_out = False
-        self.keeper_chasing = self.keeper_sees_car = False
+            self._place_ball(physics, bx, by)
+
+    def _place_mission(self, physics, random_state, s: StartSettings) -> None:
+        """Ball at a distance from the goal, the car behind it facing it (LEM)."""
+        d = random_state.uniform(*s.mission_goal_distance)
+        theta = random_state.uniform(*s.mission_goal_angle)
+        lim_x, lim_y = FIELD_HALF_LENGTH - 0.3, FIELD_HALF_WIDTH - 0.2
+        bx = float(np.clip(FIELD_HALF_LENGTH - d * math.cos(theta), -lim_x, lim_x))
+        by = float(np.clip(d * math.sin(theta), -lim_y, lim_y))
+        behind = random_state.uniform(*s.ball_distance)
+        away = math.atan2(by, bx - FIELD_HALF_LENGTH)  # from the goal through the ball
+        cx = float(np.clip(bx + behind * math.cos(away), -lim_x - 0.2, lim_x + 0.2))
+        cy = float(np.clip(by + behind * math.sin(away), -lim_y - 0.1, lim_y + 0.1))
+        heading = math.atan2(by - cy, bx - cx)
+        heading += random_state.uniform(-s.mission_heading_noise, s.mission_heading_noise)
+        self._car.set_pose(physics, position=[cx, cy, 0.0], quaternion=_yaw_quat(heading))
+        self._place_ball(physics, bx, by)
 
     def before_step(self, physics, action, random_state) -> None:  # noqa: D102
         s = self.settings
