@@ -279,7 +279,7 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     except OSError as error:
         raise UsageError(f"cannot read checkpoint {path}: {error.strerror}") from None
     if not zipfile.is_zipfile(io.BytesIO(data)):
-        state = "empty" if not data else ("all zeros" if not data.strip(b"\0") else "not an npz")
+        state = "empty" if not data else "all zeros" if not data.strip(b"\0") else "not a whole npz"
         raise UsageError(f"checkpoint {path} is corrupt or truncated ({state})")
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as zf:
@@ -290,7 +290,7 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
             arrays = {name: npz[name] for name in npz.files}
     except UsageError:
         raise
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as error:
+    except Exception as error:  # noqa: BLE001 - whatever a damaged zip makes the parser raise
         raise UsageError(f"checkpoint {path} is corrupt: {_one_line(error)}") from None
     if META_KEY not in arrays:
         raise UsageError(f"checkpoint {path} is not a modsoccer checkpoint (no {META_KEY})")
@@ -299,6 +299,24 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     except (UnicodeDecodeError, ValueError):
         raise UsageError(f"checkpoint {path} is corrupt (unreadable metadata)") from None
     return meta, arrays
+
+
+def _meta_problem(meta: dict[str, Any], arrays: Mapping[str, np.ndarray]) -> str | None:
+    """What is wrong with a version-1 metadata record, or ``None``."""
+    types = {"spec": dict, "settings": dict, "steps": int, "arrays": list}
+    missing = [key for key in (*types, "seed", "rng") if key not in meta]
+    if missing:
+        return f"no {', '.join(missing)} in its metadata"
+    wrong = [key for key, kind in types.items() if not isinstance(meta[key], kind)]
+    if not (meta["seed"] is None or isinstance(meta["seed"], int)):
+        wrong.append("seed")
+    if not (meta["rng"] is None or isinstance(meta["rng"], dict)):
+        wrong.append("rng")
+    if wrong:
+        return f"malformed {', '.join(wrong)} in its metadata"
+    if sorted(map(str, meta["arrays"])) != sorted(arrays):
+        return "its arrays differ from its index"
+    return None
 
 
 def load_checkpoint(path: str | os.PathLike, expect: Mapping[str, Any] | None = None) -> Checkpoint:
@@ -331,10 +349,9 @@ def load_checkpoint(path: str | os.PathLike, expect: Mapping[str, Any] | None = 
             f"checkpoint {path} has format version {meta['format']!r}; "
             f"this modsoccer reads version {FORMAT_VERSION}"
         )
-    missing = [k for k in ("spec", "settings", "seed", "steps", "rng", "arrays") if k not in meta]
-    if missing or set(meta["arrays"]) != set(arrays):
-        what = f"no {', '.join(missing)}" if missing else "its arrays differ from its index"
-        raise UsageError(f"checkpoint {path} is corrupt ({what})")
+    problem = _meta_problem(meta, arrays)
+    if problem:
+        raise UsageError(f"checkpoint {path} is corrupt ({problem})")
     for key, expected in (expect or {}).items():
         difference = _first_difference(meta[key], _normalise(expected), key)
         if difference:
