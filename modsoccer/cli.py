@@ -13,6 +13,8 @@ from modsoccer.errors import UsageError
 # Modules that provide a subcommand, in the order `--help` lists them.
 COMMAND_MODULES = (
     "modsoccer.rollout",
+    "modsoccer.training",
+    "modsoccer.evaluation",
     "modsoccer.bench",
 )
 

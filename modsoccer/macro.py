@@ -43,6 +43,7 @@ class MacroStep:
         k: Number of primitives taken.
         scored: A goal was scored during the action.
         collisions: Control steps with car-keeper contact during the action.
+        first_collision: Index (from 0) of the first primitive with contact, or ``None``.
         last: The episode ended (goal, ball out, or time limit).
         discount: The environment's discount at the end (0 at a true terminal, 1 otherwise).
         percept: The last percept.
@@ -54,6 +55,7 @@ class MacroStep:
     k: int
     scored: bool
     collisions: int
+    first_collision: int | None
     last: bool
     discount: float
     percept: Percept
@@ -100,14 +102,17 @@ class MacroEnv:
         reward = 0.0
         scored = False
         collisions = k = unchanged = 0
-        previous = None
+        first_collision = previous = None
         while True:
             ts = self.env.step(action)
             k += 1
             reward += float(ts.reward)
             obs = ts.observation
             scored |= bool(obs["scored"])
-            collisions += int(obs["collided"])
+            if obs["collided"]:
+                collisions += 1
+                if first_collision is None:
+                    first_collision = k - 1
             percept = self.perceive(ts)
             state = self.space.encode(percept)
             unchanged = unchanged + 1 if percept == previous else 0
@@ -127,6 +132,7 @@ class MacroEnv:
             k=k,
             scored=scored,
             collisions=collisions,
+            first_collision=first_collision,
             last=ts.last(),
             discount=float(ts.discount),
             percept=percept,

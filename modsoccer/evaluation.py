@@ -1,0 +1,153 @@
+"""Greedy evaluation of learned behaviours (the paper's Table 1 columns) and ``steps(i, s)``.
+
+What is counted:
+- Steps are *primitives* (0.1 s control steps), not macro-actions: a macro-action's length
+  depends on the state space, primitives are physical time.
+- Success of shooting: the share of episodes that end in a goal within the time limit.
+- Steps to shooting: mean primitives from the start to the goal, over successful episodes.
+- Steps to collision: mean primitives from the start to the first car-keeper contact. An
+  episode without a collision counts with its full length (a lower bound: it is censored),
+  and the share of such episodes is reported beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from modsoccer.macro import MacroEnv
+
+Policy = Callable[[int], int]
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One evaluation episode."""
+
+    primitives: int
+    scored: bool
+    first_collision: int | None
+    collisions: int
+    ret: float
+
+
+def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> EpisodeResult:
+    """One episode of ``policy`` (state -> action) through macro-actions.
+
+    Args:
+        macro: The environment, seen through the policy's state space.
+        policy: Chooses an action for a state.
+        trace: When given, ``(state, primitives so far)`` is appended at every decision.
+    """
+    s = macro.reset()
+    primitives = collisions = 0
+    first = None
+    ret = 0.0
+    while True:
+        if trace is not None:
+            trace.append((s, primitives))
+        step = macro.step(policy(s))
+        if step.first_collision is not None and first is None:
+            first = primitives + step.first_collision
+        primitives += step.k
+        collisions += step.collisions
+        ret += step.reward
+        s = step.state
+        if step.last:
+            return EpisodeResult(primitives, step.scored, first, collisions, ret)
+
+
+def summarise(results: list[EpisodeResult]) -> dict:
+    """The Table 1 metrics of a list of episodes."""
+    n = len(results)
+    goals = [r for r in results if r.scored]
+    to_collision = [
+        r.first_collision if r.first_collision is not None else r.primitives for r in results
+    ]
+    return {
+        "episodes": n,
+        "success_pct": 100.0 * len(goals) / n if n else float("nan"),
+        "mean_steps_to_shoot": float(np.mean([r.primitives for r in goals])) if goals else None,
+        "mean_steps_to_collision": float(np.mean(to_collision)) if n else None,
+        "no_collision_pct": 100.0 * sum(r.first_collision is None for r in results) / n,
+        "collisions_per_episode": float(np.mean([r.collisions for r in results])),
+        "mean_return": float(np.mean([r.ret for r in results])),
+        "mean_primitives": float(np.mean([r.primitives for r in results])),
+    }
+
+
+def evaluate_policy(macro: MacroEnv, policy: Policy, episodes: int) -> dict:
+    """Run ``episodes`` episodes and summarise them."""
+    return summarise([run_episode(macro, policy) for _ in range(episodes)])
+
+
+def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int) -> np.ndarray:
+    """``steps(i, s)`` of the paper (section 3.2): mean primitives to the goal from each state.
+
+    Measured by rollouts of the (learned, greedy) policy: every decision point of a successful
+    episode contributes the primitives left until its goal. States never seen on the way to a
+    goal get NaN.
+    """
+    total = np.zeros(n_states)
+    count = np.zeros(n_states)
+    for _ in range(episodes):
+        trace: list = []
+        result = run_episode(macro, policy, trace)
+        if not result.scored:
+            continue
+        for s, t in trace:
+            total[s] += result.primitives - t
+            count[s] += 1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+def evaluate_run(
+    run_dir: str, episodes: int, perception: str | None = None, seed: int = 12345
+) -> dict:
+    """Greedy evaluation of a training run's Q table on its module's task."""
+    from modsoccer.errors import UsageError
+    from modsoccer.modules import MODULES, make_space
+    from modsoccer.perception import check_perception, open_env
+    from modsoccer.training import greedy_policy, load_run
+
+    if episodes < 1:
+        raise UsageError(f"--episodes must be positive, got {episodes}")
+    settings, q, run = load_run(run_dir)
+    perception = check_perception(perception or settings.perception)
+    spec = MODULES[settings.module]
+    env, perceive = open_env(spec.task, seed, perception, time_limit=settings.episode_seconds)
+    macro = MacroEnv(env, perceive, make_space(spec), settings.macro)
+    metrics = evaluate_policy(macro, greedy_policy(q), episodes)
+    return {
+        "module": settings.module,
+        "run": str(run_dir),
+        "perception": perception,
+        "seed": seed,
+        "train_steps": run["steps"],
+        **metrics,
+    }
+
+
+def add_parser(subparsers) -> None:
+    """Register ``modsoccer evaluate``."""
+    p = subparsers.add_parser(
+        "evaluate", help="greedy evaluation of a training run", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--run", required=True, help="the training run folder")
+    p.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
+    p.add_argument("--perception", default=None, help="projected or camera (default: as trained)")
+    p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    """Entry point of ``modsoccer evaluate``."""
+    import json
+
+    result = evaluate_run(args.run, args.episodes, args.perception, args.seed)
+    print(json.dumps(result) if args.json else " ".join(f"{k}={v}" for k, v in result.items()))
+    return 0

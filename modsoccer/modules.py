@@ -1,0 +1,56 @@
+"""The two behaviours learned separately (paper, section 5): what each module sees, in which
+task it learns, and how it discounts.
+
+Discounts: shooting uses the paper's 0.9. The paper prints "-0.1" for avoiding, which is no
+discount (a discount lies in [0, 1]); we use 0.9 for avoiding too. A collision is foreseeable
+several actions ahead (the keeper closes at 0.3 m/s), so the avoider needs a horizon of some
+ten actions, not a myopic 0.1; and one gamma for both keeps the two modules' values on the
+same time scale, which summation (eq. 2) and the modular learner's comparisons assume.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ModuleSpec:
+    """One behaviour module.
+
+    Attributes:
+        name: ``shoot`` or ``avoid``.
+        task: The task it learns in.
+        gamma: Its discount factor.
+        space: Name of its state space in :mod:`modsoccer.states`.
+        success_event: The event that ends an episode well (``scored``), or ``None``.
+    """
+
+    name: str
+    task: str
+    gamma: float
+    space: str
+    success_event: str | None
+
+
+MODULES: dict[str, ModuleSpec] = {
+    "shoot": ModuleSpec("shoot", "shoot", 0.9, "ShootingSpace", "scored"),
+    "avoid": ModuleSpec("avoid", "avoid", 0.9, "AvoidingSpace", None),
+}
+
+
+def make_space(spec: ModuleSpec):
+    """A fresh state space (with its own lost-side memory) for ``spec``."""
+    from modsoccer import states
+
+    return getattr(states, spec.space)()
+
+
+def space_spec(space) -> dict:
+    """A JSON-ready description of a state space, stored in checkpoints to refuse a mismatch."""
+    from dataclasses import asdict, is_dataclass
+
+    out = {"space": type(space).__name__, "n": int(space.n)}
+    settings = getattr(space, "settings", None)
+    if is_dataclass(settings):
+        out["settings"] = asdict(settings)
+    return out

@@ -1,0 +1,469 @@
+"""Training one behaviour module by Q-learning (paper, Fig. 1 and section 5), with learning
+from easy missions for shooting, checkpoints that resume exactly, and learning curves.
+
+Seeding: one ``numpy.random.SeedSequence(seed)`` is spawned into the training environment's
+seed, the learner's generator and the evaluation seeds. A checkpoint holds the Q table, the
+learner's generator, the environment's random state, the curriculum and the curve so far, and
+is written only between episodes, so a resumed run replays exactly what the uninterrupted run
+would have done.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from modsoccer.errors import UsageError
+from modsoccer.learning.checkpoint import load_checkpoint, save_checkpoint
+from modsoccer.learning.exploration import EpsilonGreedy, LinearDecay
+from modsoccer.learning.qtable import QTable
+from modsoccer.learning.td import discount_for
+from modsoccer.macro import MacroEnv, MacroSettings
+from modsoccer.modules import MODULES, ModuleSpec, make_space, space_spec
+
+CHECKPOINT = "checkpoint.npz"
+RUN_JSON = "run.json"
+CURVE_CSV = "curve.csv"
+CURVE_PNG = "curve.png"
+CURVE_COLUMNS = (
+    "env_steps",
+    "wall_seconds",
+    "episodes",
+    "lem_stage",
+    "success_pct",
+    "mean_return",
+    "mean_steps_to_shoot",
+    "mean_steps_to_collision",
+)
+
+
+@dataclass(frozen=True)
+class LemSettings:
+    """Learning from easy missions (Asada et al. 1996): start near the goal, move the start
+    farther as learning converges.
+
+    Attributes:
+        enabled: Use the curriculum (shooting only; the avoider starts as the task does).
+        stages: Ball-to-goal distance ranges, metres, easiest first. After the last stage
+            comes the task's own start (anywhere in the car's half).
+        window: Episodes over which a stage's success rate is measured.
+        advance_at: Success rate over the window at which the start moves farther: learning
+            at this distance has converged enough.
+    """
+
+    enabled: bool = True
+    stages: tuple[tuple[float, float], ...] = ((0.3, 0.6), (0.5, 1.0), (0.8, 1.6), (1.2, 2.4))
+    window: int = 30
+    advance_at: float = 0.7
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """A training run.
+
+    Attributes:
+        module: ``shoot`` or ``avoid``.
+        steps: Budget in primitives (0.1 s control steps); the run stops at the first episode
+            end past it.
+        perception: ``projected`` (fast, no rendering) or ``camera``.
+        alpha: Learning rate.
+        discount_mode: ``per_action`` (gamma per macro-action, as in the paper) or
+            ``per_primitive`` (gamma ** k).
+        epsilon_start: Exploration rate at the start (epsilon-greedy).
+        epsilon_end: Exploration rate after ``epsilon_decay_steps`` primitives.
+        epsilon_decay_steps: Primitives over which epsilon decays linearly.
+        episode_seconds: Episode time limit, seconds.
+        checkpoint_every: Primitives between checkpoints.
+        eval_every: Primitives between greedy evaluations for the learning curve.
+        eval_episodes: Episodes a curve evaluation.
+        lem: The easy-missions curriculum.
+        macro: When a macro-action ends.
+    """
+
+    module: str = "shoot"
+    steps: int = 400_000
+    perception: str = "projected"
+    alpha: float = 0.25
+    discount_mode: str = "per_action"
+    epsilon_start: float = 0.3
+    epsilon_end: float = 0.05
+    epsilon_decay_steps: int = 300_000
+    episode_seconds: float = 30.0
+    checkpoint_every: int = 50_000
+    eval_every: int = 50_000
+    eval_episodes: int = 20
+    lem: LemSettings = field(default_factory=LemSettings)
+    macro: MacroSettings = field(default_factory=MacroSettings)
+
+    def comparable(self) -> dict:
+        """The settings a resumed run must share (the budget may grow)."""
+        out = dataclasses.asdict(self)
+        out.pop("steps")
+        return out
+
+
+def greedy_policy(q: QTable, seed: int = 0):
+    """The greedy policy of ``q``, ties broken by a seeded generator."""
+    rng = np.random.default_rng(seed)
+    return lambda s: q.greedy(s, rng)
+
+
+class Trainer:
+    """Q-learning of one module; :meth:`run` trains up to a budget, resumable.
+
+    Args:
+        settings: The run's settings.
+        seed: The run's seed.
+        out: The run's folder (checkpoint, run.json, curve.csv, curve.png).
+    """
+
+    def __init__(self, settings: TrainSettings, seed: int, out: str | Path) -> None:
+        from modsoccer.perception import check_perception, open_env
+
+        if settings.module not in MODULES:
+            raise UsageError(f"unknown module {settings.module!r}: choose shoot or avoid")
+        check_perception(settings.perception)
+        if settings.steps < 1:
+            raise UsageError(f"--steps must be positive, got {settings.steps}")
+        self.settings = settings
+        self.seed = seed
+        self.out = Path(out)
+        self.spec: ModuleSpec = MODULES[settings.module]
+        env_seq, learner_seq, eval_seq = np.random.SeedSequence(seed).spawn(3)
+        self._eval_seed = int(eval_seq.generate_state(1)[0])
+        env, perceive = open_env(
+            self.spec.task,
+            int(env_seq.generate_state(1)[0]),
+            settings.perception,
+            time_limit=settings.episode_seconds,
+        )
+        self.space = make_space(self.spec)
+        self.macro = MacroEnv(env, perceive, self.space, settings.macro)
+        self.q = QTable(self.space.n, env.action_spec().num_values)
+        self.rng = np.random.default_rng(learner_seq)
+        self.explore = EpsilonGreedy(
+            LinearDecay(settings.epsilon_start, settings.epsilon_end, settings.epsilon_decay_steps)
+        )
+        self.steps = self.episodes = self.updates = 0
+        self.stage = 0 if self._lem_on else len(settings.lem.stages)
+        self.window: list[bool] = []
+        self.curve: list[list[float]] = []
+        self.wall = 0.0
+        self._eval_env = None
+        self._apply_stage()
+
+    # ------------------------------------------------------------------ curriculum
+    @property
+    def _lem_on(self) -> bool:
+        return self.settings.lem.enabled and self.spec.success_event is not None
+
+    def _apply_stage(self) -> None:
+        from modsoccer.tasks import StartSettings
+
+        task = self.macro.env.task
+        stages = self.settings.lem.stages
+        if self.stage < len(stages):
+            task.set_start(
+                StartSettings(mission_goal_distance=stages[self.stage], ball_distance=(0.3, 0.6))
+            )
+        else:
+            task.set_start(StartSettings())
+
+    def _end_of_episode(self, success: bool) -> None:
+        lem = self.settings.lem
+        if not self._lem_on or self.stage >= len(lem.stages):
+            return
+        self.window.append(success)
+        self.window = self.window[-lem.window :]
+        if len(self.window) == lem.window and np.mean(self.window) >= lem.advance_at:
+            self.stage += 1
+            self.window = []
+            self._apply_stage()
+
+    # ------------------------------------------------------------------ learning
+    def _episode(self) -> None:
+        s = self.macro.reset()
+        settings, gamma = self.settings, self.spec.gamma
+        q, rng, explore = self.q, self.rng, self.explore
+        success = False
+        while True:
+            a = explore.select(q.values[s], self.steps, rng)
+            step = self.macro.step(a)
+            terminal = step.last and step.discount == 0.0
+            discount = discount_for(step.k, gamma, settings.discount_mode, terminal)
+            q.update(s, a, step.reward, discount, step.state, settings.alpha)
+            self.steps += step.k
+            self.updates += 1
+            s = step.state
+            success |= step.scored
+            if step.last:
+                break
+        self.episodes += 1
+        self._end_of_episode(success)
+
+    def run(self, progress: bool = True) -> dict:
+        """Train until the budget; checkpoint and evaluate at their intervals; return metrics."""
+        from tqdm import tqdm
+
+        s = self.settings
+        bar = tqdm(
+            total=s.steps,
+            initial=min(self.steps, s.steps),
+            unit="step",
+            disable=not progress,
+            desc=f"train {s.module}",
+            leave=False,
+        )
+        next_ckpt = (self.steps // s.checkpoint_every + 1) * s.checkpoint_every
+        next_eval = (self.steps // s.eval_every + 1) * s.eval_every if self.curve else 0
+        start = time.perf_counter() - self.wall
+        try:
+            while self.steps < s.steps:
+                if self.steps >= next_eval:
+                    self.wall = time.perf_counter() - start
+                    self._curve_point()
+                    next_eval += s.eval_every
+                before = self.steps
+                self._episode()
+                bar.update(min(self.steps, s.steps) - min(before, s.steps))
+                if self.steps >= next_ckpt:
+                    self.wall = time.perf_counter() - start
+                    self.save()
+                    next_ckpt += s.checkpoint_every
+        finally:
+            bar.close()
+        self.wall = time.perf_counter() - start
+        self._curve_point()
+        self.save(done=True)
+        return self.curve_row(-1)
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, episodes: int, seed: int | None = None) -> dict:
+        """Greedy evaluation on the module's task from its own (full-difficulty) start."""
+        from modsoccer.evaluation import evaluate_policy
+        from modsoccer.perception import open_env
+
+        if self._eval_env is None:
+            env, perceive = open_env(
+                self.spec.task,
+                self._eval_seed,
+                self.settings.perception,
+                time_limit=self.settings.episode_seconds,
+            )
+            self._eval_env = MacroEnv(env, perceive, make_space(self.spec), self.settings.macro)
+        # Re-seed per evaluation, so that every curve point sees the same episodes.
+        self._eval_env.env.random_state.seed(self._eval_seed if seed is None else seed)
+        return evaluate_policy(self._eval_env, greedy_policy(self.q), episodes)
+
+    def _curve_point(self) -> None:
+        m = self.evaluate(self.settings.eval_episodes)
+        self.curve.append(
+            [
+                self.steps,
+                round(self.wall, 3),
+                self.episodes,
+                self.stage,
+                m["success_pct"],
+                m["mean_return"],
+                np.nan if m["mean_steps_to_shoot"] is None else m["mean_steps_to_shoot"],
+                m["mean_steps_to_collision"],
+            ]
+        )
+
+    def curve_row(self, i: int) -> dict:
+        """One curve point as a dict."""
+        return dict(zip(CURVE_COLUMNS, self.curve[i], strict=True))
+
+    # ------------------------------------------------------------------ persistence
+    def _meta(self) -> dict:
+        return {
+            "spec": space_spec(self.space),
+            "settings": self.settings.comparable(),
+            "seed": self.seed,
+        }
+
+    def save(self, done: bool = False) -> None:
+        """Write the checkpoint, the curve (CSV, PNG) and run.json, each atomically."""
+        from modsoccer.io.atomic import atomic_path
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        env_state = self.macro.env.random_state.get_state()
+        arrays = dict(self.q.to_arrays())
+        arrays["env_rng/key"] = np.asarray(env_state[1])
+        arrays["env_rng/misc"] = np.array([env_state[2], env_state[3]], np.int64)
+        arrays["env_rng/gauss"] = np.array([env_state[4]])
+        arrays["trainer/counters"] = np.array(
+            [self.steps, self.episodes, self.updates, self.stage], np.int64
+        )
+        arrays["trainer/window"] = np.array(self.window, bool)
+        arrays["trainer/curve"] = np.array(self.curve, float).reshape(-1, len(CURVE_COLUMNS))
+        arrays["trainer/wall"] = np.array([self.wall])
+        meta = self._meta()
+        save_checkpoint(
+            self.out / CHECKPOINT,
+            arrays,
+            spec=meta["spec"],
+            settings={**meta["settings"], "module": self.settings.module},
+            seed=self.seed,
+            steps=self.steps,
+            rng=self.rng,
+        )
+        with atomic_path(self.out / CURVE_CSV) as tmp, open(tmp, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(CURVE_COLUMNS)
+            writer.writerows(self.curve)
+        if self.curve:
+            plot_curve(
+                self.curve, self.out / CURVE_PNG, title=f"{self.settings.module}, seed {self.seed}"
+            )
+        run = {
+            "module": self.settings.module,
+            "seed": self.seed,
+            "done": done,
+            "steps": self.steps,
+            "episodes": self.episodes,
+            "updates": self.updates,
+            "lem_stage": self.stage,
+            "wall_seconds": round(self.wall, 3),
+            "settings": dataclasses.asdict(self.settings),
+            "last": self.curve_row(-1) if self.curve else None,
+        }
+        with atomic_path(self.out / RUN_JSON) as tmp:
+            tmp.write_text(json.dumps(run, indent=2, default=_json_default))
+
+    def restore(self) -> None:
+        """Continue from the checkpoint in ``out`` (refusing one of other settings or seed)."""
+        meta = self._meta()
+        path = self.out / CHECKPOINT
+        if not path.is_file():
+            raise UsageError(f"nothing to resume: {path} does not exist")
+        ckpt = load_checkpoint(
+            path,
+            expect={
+                "spec": meta["spec"],
+                "seed": self.seed,
+                "settings": {**meta["settings"], "module": self.settings.module},
+            },
+        )
+        a = ckpt.arrays
+        self.q = QTable.from_arrays(a)
+        self.rng = ckpt.rng()
+        misc = a["env_rng/misc"]
+        self.macro.env.random_state.set_state(
+            (
+                "MT19937",
+                a["env_rng/key"].astype(np.uint32),
+                int(misc[0]),
+                int(misc[1]),
+                float(a["env_rng/gauss"][0]),
+            )
+        )
+        self.steps, self.episodes, self.updates, self.stage = (
+            int(v) for v in a["trainer/counters"]
+        )
+        self.window = [bool(v) for v in a["trainer/window"]]
+        self.curve = [list(map(float, row)) for row in a["trainer/curve"]]
+        self.wall = float(a["trainer/wall"][0])
+        self._apply_stage()
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def plot_curve(curve: list[list[float]], path: Path, title: str) -> None:
+    """Success and mean return against environment steps and against wall seconds (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from modsoccer.io.atomic import atomic_path
+
+    data = np.array(curve, float)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharey="row")
+    for col, (x, label) in enumerate(
+        [(data[:, 0], "environment steps (primitives)"), (data[:, 1], "wall seconds")]
+    ):
+        axes[0, col].plot(x, data[:, 4], marker="o")
+        axes[1, col].plot(x, data[:, 5], marker="o", color="tab:orange")
+        axes[1, col].set_xlabel(label)
+    axes[0, 0].set_ylabel("success of shooting (%)")
+    axes[1, 0].set_ylabel("mean return")
+    fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)
+
+
+def load_run(run_dir: str | Path) -> tuple[TrainSettings, QTable, dict]:
+    """The settings, Q table and run.json of a training run folder."""
+    from modsoccer.macro import MacroSettings as _Macro
+
+    run_dir = Path(run_dir)
+    run_json, ckpt = run_dir / RUN_JSON, run_dir / CHECKPOINT
+    if not run_json.is_file() or not ckpt.is_file():
+        raise UsageError(f"{run_dir} is not a training run: it needs {RUN_JSON} and {CHECKPOINT}")
+    try:
+        run = json.loads(run_json.read_text())
+        raw = dict(run["settings"])
+        raw["lem"] = LemSettings(
+            **{k: tuple(map(tuple, v)) if k == "stages" else v for k, v in raw["lem"].items()}
+        )
+        raw["macro"] = _Macro(**raw["macro"])
+        settings = TrainSettings(**raw)
+    except (ValueError, KeyError, TypeError) as error:
+        raise UsageError(f"{run_json} is damaged: {error}") from None
+    checkpoint = load_checkpoint(ckpt, expect={"seed": run["seed"]})
+    return settings, QTable.from_arrays(checkpoint.arrays), run
+
+
+def add_parser(subparsers) -> None:
+    """Register ``modsoccer train``."""
+    d = TrainSettings()
+    p = subparsers.add_parser(
+        "train",
+        help="learn one behaviour module by Q-learning",
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument("--module", required=True, choices=sorted(MODULES), help="shoot or avoid")
+    p.add_argument("--seed", type=int, default=0, help="seed of the run")
+    p.add_argument("--steps", type=int, default=d.steps, help="budget in primitives (0.1 s)")
+    p.add_argument("--out", required=True, help="run folder (checkpoint, curves, run.json)")
+    p.add_argument("--perception", default=d.perception, help="projected or camera")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the final metrics as JSON")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    """Entry point of ``modsoccer train``."""
+    settings = TrainSettings(module=args.module, steps=args.steps, perception=args.perception)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder")
+    if not args.resume and (out / CHECKPOINT).exists():
+        raise UsageError(
+            f"{out} already holds a run: pass --resume to continue it, or another --out"
+        )
+    trainer = Trainer(settings, args.seed, out)
+    if args.resume:
+        trainer.restore()
+    final = trainer.run(progress=not args.no_progress)
+    result = {"module": args.module, "seed": args.seed, "out": str(out), **final}
+    print(
+        json.dumps(result, default=_json_default)
+        if args.json
+        else " ".join(f"{k}={v}" for k, v in result.items())
+    )
+    return 0
