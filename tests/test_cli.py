@@ -85,9 +85,12 @@ def test_failed_video_leaves_no_file(tmp_path, monkeypatch):
 
 
 def test_every_command_has_help():
-    from modsoccer.cli import COMMAND_MODULES
+    import argparse
 
-    for module in COMMAND_MODULES:
-        name = module.rsplit(".", 1)[-1]
+    from modsoccer.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    assert {"rollout", "train", "evaluate", "bench"} <= set(sub.choices)
+    for name in sub.choices:
         proc = cli(name, "--help", timeout=60)
-        assert proc.returncode == 0 and "usage" in proc.stdout
+        assert proc.returncode == 0 and "usage" in proc.stdout, name
