@@ -85,8 +85,39 @@ def bench_world(steps: int = 300, repeats: int = 3) -> dict:
     return result
 
 
+def _perception_loop(perception: str, steps: int, repeats: int) -> float:
+    """Steps/s of env step + percept + composite state encode, through one perception."""
+    from modsoccer import states
+    from modsoccer.perception import open_env
+
+    env, perceive = open_env("shoot_avoid", 0, perception)
+    space = states.CompositeSpace(states.ShootingSpace(), states.AvoidingSpace())
+    actions = np.random.default_rng(0).integers(7, size=steps)
+    counter = iter(range(10**12))
+
+    def loop_step() -> None:
+        i = next(counter)
+        ts = env.step(int(actions[i % steps]))
+        space.encode(perceive(ts))
+        if ts.last():
+            env.reset()
+            space.reset()
+
+    env.reset()
+    rate = _best_rate(loop_step, steps, repeats)
+    env.close()
+    return rate
+
+
+def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
+    """The learners' loops: camera (render + HSV extract) and projected (no rendering)."""
+    camera = _perception_loop("camera", steps, repeats)
+    projected = _perception_loop("projected", max(steps, 1000), repeats)
+    return {"camera_loop_steps_per_s": camera, "projected_loop_steps_per_s": projected}
+
+
 # Sections of the benchmark: name -> function returning a dict of figures.
-SECTIONS: dict[str, Callable[..., dict]] = {"world": bench_world}
+SECTIONS: dict[str, Callable[..., dict]] = {"world": bench_world, "perception": bench_perception}
 
 
 def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | None = None) -> dict:
@@ -100,6 +131,10 @@ def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | No
     }
     for name in sections or tuple(SECTIONS):
         out.update(SECTIONS[name](steps=steps, repeats=repeats))
+    if "projected_loop_steps_per_s" in out and "physics_steps_per_s" in out:
+        out["projected_over_physics"] = (
+            out["projected_loop_steps_per_s"] / out["physics_steps_per_s"]
+        )
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items()}
 
 
