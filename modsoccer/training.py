@@ -277,8 +277,11 @@ class Trainer:
         )
 
     def curve_row(self, i: int) -> dict:
-        """One curve point as a dict."""
-        return dict(zip(CURVE_COLUMNS, self.curve[i], strict=True))
+        """One curve point as a dict (NaN, for "never scored", as ``None``)."""
+        return {
+            k: (None if isinstance(v, float) and np.isnan(v) else v)
+            for k, v in zip(CURVE_COLUMNS, self.curve[i], strict=True)
+        }
 
     # ------------------------------------------------------------------ persistence
     def _meta(self) -> dict:

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
+from dm_env import specs
 
 from modsoccer.actions import PRIMITIVES
 from modsoccer.tasks import keeper as keeper_rule
@@ -190,6 +191,10 @@ class SoccerTask(composer.Task):
     def has_keeper(self) -> bool:
         """Whether this task has a keeper."""
         return self._keeper is not None
+
+    def action_spec(self, physics) -> specs.DiscreteArray:
+        """An index into :data:`modsoccer.ACTIONS` (the actuators are the task's business)."""
+        return specs.DiscreteArray(num_values=len(PRIMITIVES), dtype=np.int64, name="primitive")
 
     def _build_observables(self) -> None:
         s = self.settings
