@@ -93,7 +93,7 @@ class TaskSettings:
     steer_angle: float = 0.35
     goal_reward: float = 1.0
     collision_reward: float = -0.3
-    ball_damping: float = 2e-4
+    ball_damping: float = 1e-3
     render_camera: bool = True
     start: StartSettings = field(default_factory=StartSettings)
     keeper: keeper_rule.KeeperSettings = field(default_factory=keeper_rule.KeeperSettings)
