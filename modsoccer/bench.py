@@ -154,7 +154,7 @@ def add_parser(subparsers) -> None:
         help="run only this section (repeatable)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(run=run)
+    p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (2 for bad input)."""
     try:
         args = build_parser().parse_args(argv)
-        return int(args.run(args) or 0)
+        return int(args.handler(args) or 0)
     except UsageError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

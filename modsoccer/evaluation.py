@@ -141,7 +141,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--perception", default=None, help="projected or camera (default: as trained)")
     p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(run=run)
+    p.set_defaults(handler=run)
 
 
 def run(args) -> int:

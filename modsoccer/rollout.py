@@ -109,7 +109,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--policy", default=d.policy, help="random or chase (scripted)")
     p.add_argument("--video", default=None, help="write an H.264 MP4 here: robot camera | overview")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    p.set_defaults(run=run)
+    p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:

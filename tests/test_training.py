@@ -1,0 +1,148 @@
+"""Training runs: same seed same Q table, resume equals uninterrupted, bad checkpoints refused."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from modsoccer.cli import main
+from modsoccer.training import CHECKPOINT, Trainer, TrainSettings, load_run
+
+PERCEPTION = "projected"
+
+
+def settings(steps: int, **changes) -> TrainSettings:
+    base = TrainSettings(
+        module="shoot",
+        steps=steps,
+        perception=PERCEPTION,
+        eval_episodes=2,
+        eval_every=10**9,
+        checkpoint_every=10**9,
+        episode_seconds=8.0,
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def train(out, steps: int, seed: int = 3, resume: bool = False) -> Trainer:
+    trainer = Trainer(settings(steps), seed, out)
+    if resume:
+        trainer.restore()
+    trainer.run(progress=False)
+    return trainer
+
+
+def test_same_seed_same_q_table(tmp_path):
+    a = train(tmp_path / "a", 1200)
+    b = train(tmp_path / "b", 1200)
+    assert a.q.updates > 50 and np.abs(a.q.values).sum() > 0
+    assert np.array_equal(a.q.values, b.q.values) and a.steps == b.steps
+
+
+def test_different_seeds_learn_differently(tmp_path):
+    a = train(tmp_path / "a", 800, seed=1)
+    b = train(tmp_path / "b", 800, seed=2)
+    assert not np.array_equal(a.q.values, b.q.values)
+
+
+def test_resumed_run_ends_with_the_uninterrupted_q_table(tmp_path):
+    whole = train(tmp_path / "whole", 1600)
+    train(tmp_path / "split", 700)
+    resumed = train(tmp_path / "split", 1600, resume=True)
+    assert resumed.steps == whole.steps and resumed.episodes == whole.episodes
+    assert np.array_equal(resumed.q.values, whole.q.values)
+    assert np.array_equal(resumed.q.visits, whole.q.visits)
+
+
+def test_run_folder_holds_checkpoint_curve_and_metadata(tmp_path):
+    train(tmp_path / "r", 600)
+    names = sorted(p.name for p in (tmp_path / "r").iterdir())
+    assert names == ["checkpoint.npz", "curve.csv", "curve.png", "run.json"]
+    run = json.loads((tmp_path / "r" / "run.json").read_text())
+    assert run["done"] and run["steps"] >= 600
+    s, q, _ = load_run(tmp_path / "r")
+    assert s.module == "shoot" and q.n_states == 319
+
+
+def test_corrupt_checkpoint_is_refused_in_one_line(tmp_path, capsys):
+    train(tmp_path / "r", 400)
+    path = tmp_path / "r" / CHECKPOINT
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)
+    path.write_bytes(bytes(data))
+    code = main(
+        [
+            "train",
+            "--module",
+            "shoot",
+            "--seed",
+            "3",
+            "--steps",
+            "800",
+            "--out",
+            str(tmp_path / "r"),
+            "--perception",
+            PERCEPTION,
+            "--resume",
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+
+
+def test_mismatched_checkpoint_is_refused(tmp_path, capsys):
+    train(tmp_path / "r", 400)
+    code = main(
+        [
+            "train",
+            "--module",
+            "shoot",
+            "--seed",
+            "4",
+            "--steps",
+            "800",
+            "--out",
+            str(tmp_path / "r"),
+            "--perception",
+            PERCEPTION,
+            "--resume",
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "seed" in err
+
+
+def test_existing_run_is_not_overwritten(tmp_path, capsys):
+    train(tmp_path / "r", 400)
+    code = main(["train", "--module", "shoot", "--steps", "400", "--out", str(tmp_path / "r")])
+    assert code == 2 and "--resume" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--module", "dribble"], "invalid choice"),
+        (["--module", "shoot", "--perception", "lidar"], "unknown perception"),
+        (["--module", "shoot", "--steps", "0"], "--steps must be positive"),
+    ],
+)
+def test_bad_train_input_exits_2(tmp_path, args, message, capsys):
+    assert main(["train", "--out", str(tmp_path / "x"), *args]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_evaluate_prints_success_pct_json(tmp_path, capsys):
+    train(tmp_path / "r", 400)
+    assert main(["evaluate", "--run", str(tmp_path / "r"), "--episodes", "2", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert 0.0 <= result["success_pct"] <= 100.0 and result["episodes"] == 2
+
+
+def test_evaluate_refuses_a_folder_that_is_no_run(tmp_path, capsys):
+    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2"]) == 2
+    assert "is not a training run" in capsys.readouterr().err
