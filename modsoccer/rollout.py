@@ -21,6 +21,8 @@ class RolloutSettings:
         steps: Control steps to run; an episode that ends is followed by a new one.
         policy: ``random`` or ``chase`` (scripted, drives the ball at the goal).
         video: MP4 path, or ``None`` for no video.
+        overlay: Draw on the robot-camera frame what vision extracts (mask tints, blob boxes)
+            and caption the video with the discrete state's ``describe()``.
         overview_height: Height of the overview camera's frame in the video, pixels.
 
     """
@@ -30,6 +32,7 @@ class RolloutSettings:
     steps: int = 300
     policy: str = "chase"
     video: str | None = None
+    overlay: bool = False
     overview_height: int = 280
 
 
@@ -57,6 +60,7 @@ def rollout(settings: RolloutSettings) -> dict:
         h = settings.overview_height
         overview = camera(env.physics, "overview", h, round(h * 8 / 7) // 2 * 2, lit=True)
 
+    overlay = _Overlay() if settings.overlay else None
     summary = {
         "task": settings.task,
         "seed": settings.seed,
@@ -81,7 +85,12 @@ def rollout(settings: RolloutSettings) -> dict:
             summary["collisions"] += int(obs["collided"])
             summary["return"] += float(timestep.reward)
             if overview is not None:
-                yield video.side_by_side(obs["camera"], render(overview))
+                frame = obs["camera"]
+                if overlay is not None:
+                    frame, caption = overlay(frame)
+                    yield video.caption(video.side_by_side(frame, render(overview)), caption)
+                else:
+                    yield video.side_by_side(frame, render(overview))
 
     if settings.video is None:
         for _ in frames():
@@ -93,6 +102,23 @@ def rollout(settings: RolloutSettings) -> dict:
     summary["return"] = round(summary["return"], 6)
     env.close()
     return summary
+
+
+class _Overlay:
+    """Vision's view of a frame: masks and blob boxes drawn on it, and its state in words."""
+
+    def __init__(self) -> None:
+        from modsoccer import states
+
+        self.space = states.shoot_avoid_space()
+
+    def __call__(self, frame: np.ndarray) -> tuple[np.ndarray, str]:
+        from modsoccer import vision
+
+        masks = vision.masks(frame)
+        percept = vision.extract(frame)
+        text = self.space.describe(self.space.encode(percept))
+        return vision.draw_overlay(frame, percept, masks), text
 
 
 def add_parser(subparsers) -> None:
@@ -108,6 +134,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--steps", type=int, default=d.steps, help="control steps to run (0.1 s each)")
     p.add_argument("--policy", default=d.policy, help="random or chase (scripted)")
     p.add_argument("--video", default=None, help="write an H.264 MP4 here: robot camera | overview")
+    p.add_argument(
+        "--overlay",
+        action="store_true",
+        help="draw masks, blob boxes and the discrete state on the video",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(handler=run)
 
@@ -116,7 +147,12 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``modsoccer rollout``."""
     summary = rollout(
         RolloutSettings(
-            task=args.task, seed=args.seed, steps=args.steps, policy=args.policy, video=args.video
+            task=args.task,
+            seed=args.seed,
+            steps=args.steps,
+            policy=args.policy,
+            video=args.video,
+            overlay=args.overlay,
         )
     )
     if args.json:

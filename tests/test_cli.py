@@ -94,3 +94,11 @@ def test_every_command_has_help():
     for name in sub.choices:
         proc = cli(name, "--help", timeout=60)
         assert proc.returncode == 0 and "usage" in proc.stdout, name
+
+
+def test_overlay_video_carries_the_state_caption(tmp_path):
+    plain, marked = tmp_path / "plain.mp4", tmp_path / "overlay.mp4"
+    assert cli("rollout", "--steps", "5", "--video", str(plain)).returncode == 0
+    assert cli("rollout", "--steps", "5", "--video", str(marked), "--overlay").returncode == 0
+    (w0, h0), (w1, h1) = probe(plain)["size"], probe(marked)["size"]
+    assert w1 == w0 and h1 == h0 + 28

@@ -75,6 +75,24 @@ def side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     return out
 
 
+def caption(frame: np.ndarray, text: str, height: int = 28) -> np.ndarray:
+    """``frame`` with a black strip below it holding ``text`` (white, one line)."""
+    import cv2
+
+    strip = np.zeros((height, frame.shape[1], 3), np.uint8)
+    cv2.putText(
+        strip,
+        text,
+        (6, height - 9),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.45,
+        (255, 255, 255),
+        1,
+        cv2.LINE_AA,
+    )
+    return np.concatenate([frame, strip], axis=0)
+
+
 def probe(path: str | Path) -> dict:
     """Codec, pixel format and frame count of an MP4, read back through ffmpeg."""
     import imageio_ffmpeg
