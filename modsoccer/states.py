@@ -1,0 +1,362 @@
+"""Discrete state spaces: a :class:`~modsoccer.percept.Percept` -> one state index per module.
+
+Each object the robot looks at (ball, goal, keeper) is binned by its image position
+{left, centre, right} and size {small, medium, large}; the goal also by its orientation
+{left-facing, front, right-facing}. Two more states say the object is out of sight, by the
+side it left the image (lost-left, lost-right). A module's space is the direct product of its
+objects' spaces (Asada et al. 1996): shooting = ball x goal = 11 x 29 = 319 states, avoiding =
+keeper = 11, and the coordinated task shooting x avoiding = 3509.
+
+The lost side is the one memory an encoder keeps: it is the side of the image (left or right
+half) where the object's centroid was last seen. Call ``reset()`` at every episode start; until
+an object is first seen in an episode its lost side is ``StateSettings.lost_default``.
+
+Run ``python -m modsoccer.states`` to see which shooting states seeded rollouts visit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from modsoccer.percept import Blob, Percept
+
+POSITIONS: tuple[str, ...] = ("left", "centre", "right")
+SIZES: tuple[str, ...] = ("small", "medium", "large")
+ORIENTATIONS: tuple[str, ...] = ("left-facing", "front", "right-facing")
+LOST: tuple[str, ...] = ("lost-left", "lost-right")
+
+
+@dataclass(frozen=True)
+class StateSettings:
+    """Bin edges of the discrete states.
+
+    The size edges split the object's share of the image area. They were chosen from seeded
+    rollouts of ``shoot_avoid`` (``python -m modsoccer.states``) so that each bin is visited
+    often, and they mean distances: the 0.2 m ball covers 2.5 % of the image at about 0.85 m and
+    7 % at about 0.5 m (close enough to push it).
+
+    Attributes:
+        x_edges: Centroid x, as a fraction of the image width, where left ends and where right
+            begins.
+        ball_size_edges: Ball area fraction where small ends and where large begins.
+        goal_size_edges: Goal area fraction where small ends and where large begins. The goal
+            is often cut by the image's top edge, so area tracks distance better than height.
+        keeper_size_edges: Keeper area fraction where small ends and where large begins.
+        orientation_ratio: A goal whose left edge is at least this many times taller than its
+            right edge is ``right-facing`` (the robot sees it from the goal's left: the nearer
+            post is the left, taller one, and the mouth turns toward the image's right); the
+            reverse is ``left-facing``; in between ``front``. Edge heights are measured by
+            :mod:`modsoccer.vision` over the goal's outermost columns.
+        lost_default: The lost side, ``"left"`` or ``"right"``, of an object not yet seen in
+            the episode. Left: a search turns left first, the order of :data:`modsoccer.ACTIONS`,
+            and any fixed side is as good as the other for a learner.
+
+    """
+
+    x_edges: tuple[float, float] = (1 / 3, 2 / 3)
+    ball_size_edges: tuple[float, float] = (0.02, 0.06)
+    goal_size_edges: tuple[float, float] = (0.04, 0.08)
+    keeper_size_edges: tuple[float, float] = (0.02, 0.08)
+    orientation_ratio: float = 1.4
+    lost_default: str = "left"
+
+    def __post_init__(self) -> None:
+        for name in ("x_edges", "ball_size_edges", "goal_size_edges", "keeper_size_edges"):
+            lo, hi = getattr(self, name)
+            if not 0.0 < lo < hi < 1.0:
+                raise ValueError(f"{name} must satisfy 0 < low < high < 1, got ({lo}, {hi})")
+        if not self.orientation_ratio > 1.0:
+            raise ValueError(f"orientation_ratio must be > 1, got {self.orientation_ratio}")
+        if self.lost_default not in ("left", "right"):
+            raise ValueError(f"lost_default must be 'left' or 'right', got {self.lost_default!r}")
+
+
+def _bin(value: float, edges: tuple[float, float]) -> int:
+    """0 below the first edge, 1 between the edges, 2 at or above the second."""
+    return 0 if value < edges[0] else 1 if value < edges[1] else 2
+
+
+class StateSpace(ABC):
+    """A finite set of states ``0 .. n - 1`` that percepts are encoded into."""
+
+    n: int
+
+    @abstractmethod
+    def encode(self, percept: Percept) -> int:
+        """The state of this frame; updates the lost-side memory."""
+
+    @abstractmethod
+    def describe(self, index: int) -> str:
+        """A readable name of state ``index``, e.g. ``ball=centre/large``."""
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget the episode: call at every episode start."""
+
+    def _check(self, index: int) -> int:
+        if not 0 <= index < self.n:
+            raise ValueError(f"state index must be in [0, {self.n}), got {index}")
+        return int(index)
+
+    def __len__(self) -> int:
+        return self.n
+
+
+class ObjectSpace(StateSpace):
+    """One object: position x size (x orientation, for the goal) + lost-left + lost-right.
+
+    Seen states come first, ``index = (position * 3 + size) * n_orient + orientation``;
+    then lost-left (``n - 2``) and lost-right (``n - 1``).
+
+    Args:
+        name: The :class:`Percept` field: ``"ball"``, ``"goal"`` or ``"keeper"``.
+        size_edges: Area-fraction edges of small / medium / large.
+        settings: The other bin edges and the lost default.
+        orientation: Whether to bin the orientation too.
+
+    """
+
+    def __init__(
+        self,
+        name: str,
+        size_edges: tuple[float, float],
+        settings: StateSettings,
+        orientation: bool = False,
+    ) -> None:
+        if name not in ("ball", "goal", "keeper"):
+            raise ValueError(f"object name must be 'ball', 'goal' or 'keeper', got {name!r}")
+        self.name = name
+        self.settings = settings
+        self.size_edges = size_edges
+        self.n_orient = len(ORIENTATIONS) if orientation else 1
+        self.n_seen = len(POSITIONS) * len(SIZES) * self.n_orient
+        self.n = self.n_seen + len(LOST)
+        self.reset()
+
+    def reset(self) -> None:  # noqa: D102
+        self.lost_side = self.settings.lost_default
+
+    def _orientation(self, blob: Blob) -> int:
+        r = self.settings.orientation_ratio
+        left, right = max(blob.left_height, 1.0), max(blob.right_height, 1.0)
+        if left >= r * right:
+            return 2  # left edge taller: seen from the goal's left, mouth turned right
+        if right >= r * left:
+            return 0
+        return 1
+
+    def encode(self, percept: Percept) -> int:  # noqa: D102
+        blob = getattr(percept, self.name)
+        if blob is None:
+            return self.n_seen + (self.lost_side == "right")
+        x = blob.cx / percept.width
+        self.lost_side = "left" if x < 0.5 else "right"
+        position = _bin(x, self.settings.x_edges)
+        size = _bin(blob.area / (percept.width * percept.height), self.size_edges)
+        orient = self._orientation(blob) if self.n_orient > 1 else 0
+        return (position * len(SIZES) + size) * self.n_orient + orient
+
+    def describe(self, index: int) -> str:  # noqa: D102
+        index = self._check(index)
+        if index >= self.n_seen:
+            return f"{self.name}={LOST[index - self.n_seen]}"
+        cell, orient = divmod(index, self.n_orient)
+        position, size = divmod(cell, len(SIZES))
+        parts = [POSITIONS[position], SIZES[size]]
+        if self.n_orient > 1:
+            parts.append(ORIENTATIONS[orient])
+        return f"{self.name}={'/'.join(parts)}"
+
+
+class BallSpace(ObjectSpace):
+    """The ball: 3 positions x 3 sizes + 2 lost = 11 states."""
+
+    def __init__(self, settings: StateSettings | None = None) -> None:
+        settings = settings or StateSettings()
+        super().__init__("ball", settings.ball_size_edges, settings)
+
+
+class GoalSpace(ObjectSpace):
+    """The target goal: 3 positions x 3 sizes x 3 orientations + 2 lost = 29 states."""
+
+    def __init__(self, settings: StateSettings | None = None) -> None:
+        settings = settings or StateSettings()
+        super().__init__("goal", settings.goal_size_edges, settings, orientation=True)
+
+
+class AvoidingSpace(ObjectSpace):
+    """The avoiding module's space, the keeper: 3 positions x 3 sizes + 2 lost = 11 states."""
+
+    def __init__(self, settings: StateSettings | None = None) -> None:
+        settings = settings or StateSettings()
+        super().__init__("keeper", settings.keeper_size_edges, settings)
+
+
+class CompositeSpace(StateSpace):
+    """The direct product of state spaces, the first one most significant.
+
+    ``index = ((i_0 * n_1 + i_1) * n_2 + i_2) ...``: row-major, as ``numpy.ravel_multi_index``.
+
+    Args:
+        *spaces: The factor spaces; they keep their own lost-side memories.
+
+    """
+
+    def __init__(self, *spaces: StateSpace) -> None:
+        if not spaces:
+            raise ValueError("CompositeSpace needs at least one space")
+        self.spaces: tuple[StateSpace, ...] = spaces
+        self.n = math.prod(s.n for s in spaces)
+
+    def index(self, parts: Sequence[int]) -> int:
+        """The composite index of one index per factor space."""
+        if len(parts) != len(self.spaces):
+            raise ValueError(f"expected {len(self.spaces)} indices, got {len(parts)}")
+        index = 0
+        for space, part in zip(self.spaces, parts, strict=True):
+            index = index * space.n + space._check(part)
+        return index
+
+    def decode(self, index: int) -> tuple[int, ...]:
+        """One index per factor space, from the composite index."""
+        index = self._check(index)
+        parts = []
+        for space in reversed(self.spaces):
+            index, part = divmod(index, space.n)
+            parts.append(part)
+        return tuple(reversed(parts))
+
+    def encode(self, percept: Percept) -> int:  # noqa: D102
+        return self.index([s.encode(percept) for s in self.spaces])
+
+    def describe(self, index: int) -> str:  # noqa: D102
+        return " ".join(s.describe(i) for s, i in zip(self.spaces, self.decode(index), strict=True))
+
+    def reset(self) -> None:  # noqa: D102
+        for space in self.spaces:
+            space.reset()
+
+
+class ShootingSpace(CompositeSpace):
+    """The shooting module's space: ball x goal = 11 x 29 = 319 states."""
+
+    def __init__(self, settings: StateSettings | None = None) -> None:
+        settings = settings or StateSettings()
+        super().__init__(BallSpace(settings), GoalSpace(settings))
+
+
+def shoot_avoid_space(settings: StateSettings | None = None) -> CompositeSpace:
+    """The coordinated task's space: shooting x avoiding = 319 x 11 = 3509 states."""
+    return CompositeSpace(ShootingSpace(settings), AvoidingSpace(settings))
+
+
+# ------------------------------------------------------------------------------- coverage
+@dataclass(frozen=True)
+class Coverage:
+    """Which states of a space seeded rollouts visited.
+
+    Attributes:
+        n: Number of states in the space.
+        counts: Visits per state (frames encoded into it).
+        frames: Frames encoded in all.
+
+    """
+
+    n: int
+    counts: tuple[int, ...]
+    frames: int
+
+    @property
+    def visited(self) -> int:
+        """States visited at least once."""
+        return sum(c > 0 for c in self.counts)
+
+    @property
+    def share(self) -> float:
+        """Share of the states visited at least once."""
+        return self.visited / self.n
+
+
+def coverage(
+    space: StateSpace | None = None,
+    episodes: int = 150,
+    steps: int = 250,
+    seed: int = 0,
+    chase_share: float = 0.3,
+    hold: float = 5.0,
+    task: str = "shoot_avoid",
+) -> Coverage:
+    """Encode every frame of seeded rollouts and count the states visited.
+
+    The rollouts drive with a mix: every step, with probability ``1 / hold``, a new mode is
+    drawn, the scripted chase policy (probability ``chase_share``) or one uniformly random
+    primitive, and it is kept until the next draw. Held primitives carry the car across the
+    field, where per-step random ones only jitter it; chasing brings ball and goal close
+    together, which random driving rarely does.
+
+    Args:
+        space: The space to count (default :class:`ShootingSpace`); reset every episode.
+        episodes: Episodes to roll out.
+        steps: Most control steps per episode.
+        seed: Seeds the environment and the policy mix.
+        chase_share: Probability that a drawn mode is the chase policy.
+        hold: Mean number of steps a drawn mode is kept (at least 1).
+        task: The task to roll out.
+
+    """
+    import numpy as np
+
+    import modsoccer
+    from modsoccer import vision
+    from modsoccer.policies import chase_policy
+
+    space = space or ShootingSpace()
+    rng = np.random.default_rng(seed)
+    chase = chase_policy(rng)
+    env = modsoccer.load(task, seed=seed)
+    counts = [0] * space.n
+    frames = 0
+    for _ in range(episodes):
+        timestep = env.reset()
+        space.reset()
+        action: int | None = None  # None: chase
+        for _ in range(steps):
+            counts[space.encode(vision.extract(timestep.observation["camera"]))] += 1
+            frames += 1
+            if timestep.last():
+                break
+            if rng.uniform() < 1.0 / max(hold, 1.0):
+                action = None if rng.uniform() < chase_share else int(rng.integers(7))
+            timestep = env.step(chase(timestep.observation) if action is None else action)
+    return Coverage(n=space.n, counts=tuple(counts), frames=frames)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Print the share of shooting states that seeded rollouts visit."""
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--episodes", type=int, default=150)
+    parser.add_argument("--steps", type=int, default=250)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--chase-share", type=float, default=0.3)
+    parser.add_argument("--hold", type=float, default=5.0)
+    parser.add_argument("--missing", action="store_true", help="list the states never visited")
+    args = parser.parse_args(argv)
+    space = ShootingSpace()
+    cov = coverage(space, args.episodes, args.steps, args.seed, args.chase_share, args.hold)
+    print(f"{cov.visited}/{cov.n} shooting states visited ({cov.share:.1%}) in {cov.frames} frames")
+    for name, sub in (("ball", BallSpace()), ("goal", GoalSpace())):
+        part = 0 if name == "ball" else 1
+        seen = {space.decode(i)[part] for i, c in enumerate(cov.counts) if c}
+        print(f"  {name}: {len(seen)}/{sub.n} states visited")
+    if args.missing:
+        for i, c in enumerate(cov.counts):
+            if not c:
+                print("  never:", space.describe(i))
+
+
+if __name__ == "__main__":
+    main()
