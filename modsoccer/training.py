@@ -40,7 +40,9 @@ CURVE_COLUMNS = (
     "mean_return",
     "mean_steps_to_shoot",
     "mean_steps_to_collision",
+    "train_success_pct",
 )
+RECENT = 100  # training episodes in the curve's moving success rate
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,7 @@ class Trainer:
         self.steps = self.episodes = self.updates = 0
         self.stage = 0 if self._lem_on else len(settings.lem.stages)
         self.window: list[bool] = []
+        self.recent: list[bool] = []  # outcomes of the last RECENT training episodes
         self.curve: list[list[float]] = []
         self.wall = 0.0
         self._eval_env = None
@@ -205,6 +208,7 @@ class Trainer:
             if step.last:
                 break
         self.episodes += 1
+        self.recent = [*self.recent[-(RECENT - 1):], success]
         self._end_of_episode(success)
 
     def run(self, progress: bool = True) -> dict:
@@ -273,6 +277,7 @@ class Trainer:
                 m["mean_return"],
                 np.nan if m["mean_steps_to_shoot"] is None else m["mean_steps_to_shoot"],
                 m["mean_steps_to_collision"],
+                100.0 * float(np.mean(self.recent)) if self.recent else np.nan,
             ]
         )
 
@@ -305,6 +310,7 @@ class Trainer:
             [self.steps, self.episodes, self.updates, self.stage], np.int64
         )
         arrays["trainer/window"] = np.array(self.window, bool)
+        arrays["trainer/recent"] = np.array(self.recent, bool)
         arrays["trainer/curve"] = np.array(self.curve, float).reshape(-1, len(CURVE_COLUMNS))
         arrays["trainer/wall"] = np.array([self.wall])
         meta = self._meta()
@@ -371,6 +377,7 @@ class Trainer:
             int(v) for v in a["trainer/counters"]
         )
         self.window = [bool(v) for v in a["trainer/window"]]
+        self.recent = [bool(v) for v in a["trainer/recent"]]
         self.curve = [list(map(float, row)) for row in a["trainer/curve"]]
         self.wall = float(a["trainer/wall"][0])
         self._apply_stage()
