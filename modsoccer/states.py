@@ -11,7 +11,9 @@ The lost side is the one memory an encoder keeps: it is the side of the image (l
 half) where the object's centroid was last seen. Call ``reset()`` at every episode start; until
 an object is first seen in an episode its lost side is ``StateSettings.lost_default``.
 
-Run ``python -m modsoccer.states`` to see which shooting states seeded rollouts visit.
+Run ``python -m modsoccer.states`` to see which shooting states seeded rollouts visit: with the
+default settings, 150 episodes of at most 250 steps (seed 0) visit 316 of the 319 (99.1 %);
+the three missed pair a far ball with a near goal, rare but not impossible.
 """
 
 from __future__ import annotations
@@ -35,9 +37,11 @@ class StateSettings:
     """Bin edges of the discrete states.
 
     The size edges split the object's share of the image area. They were chosen from seeded
-    rollouts of ``shoot_avoid`` (``python -m modsoccer.states``) so that each bin is visited
-    often, and they mean distances: the 0.2 m ball covers 2.5 % of the image at about 0.85 m and
-    7 % at about 0.5 m (close enough to push it).
+    rollouts of ``shoot_avoid`` so that every bin, and almost every shooting state, is visited
+    (``python -m modsoccer.states``), and they mean distances from the camera (medians over
+    rollouts, object whole and centred in the image): the 0.2 m ball covers 2 % of the image at
+    about 1.1 m and 6 % at about 0.7 m (close enough to push it); the goal 4 % at about 2.7 m
+    and 8 % at about 1.7 m; the keeper 2 % at about 1.5 m and 8 % at about 0.7 m.
 
     Attributes:
         x_edges: Centroid x, as a fraction of the image width, where left ends and where right
