@@ -78,6 +78,8 @@ def rollout(settings: RolloutSettings) -> dict:
             if timestep.last():
                 timestep = env.reset()
                 summary["episodes"] += 1
+                if overlay is not None:
+                    overlay.space.reset()  # the lost-side memory is per episode
             timestep = env.step(policy(timestep.observation))
             obs = timestep.observation
             summary["steps"] += 1
