@@ -60,7 +60,7 @@ class LemSettings:
     """
 
     enabled: bool = True
-    stages: tuple[tuple[float, float], ...] = ((0.3, 0.6), (0.5, 1.0), (0.8, 1.6), (1.2, 2.4))
+    stages: tuple[tuple[float, float], ...] = ((0.3, 0.6), (0.5, 1.0), (0.8, 1.6), (1.2, 2.2))
     window: int = 30
     advance_at: float = 0.7
 
@@ -173,7 +173,7 @@ class Trainer:
         stages = self.settings.lem.stages
         if self.stage < len(stages):
             task.set_start(
-                StartSettings(mission_goal_distance=stages[self.stage], ball_distance=(0.3, 0.6))
+                StartSettings(ball_goal_distance=stages[self.stage], car_behind_ball=(0.3, 0.7))
             )
         else:
             task.set_start(StartSettings())

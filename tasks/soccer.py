@@ -30,32 +30,38 @@ FIELD_HALF_WIDTH = 1.2  # metres, centre to touch line
 class StartSettings:
     """Where an episode starts; every draw comes from the episode's seed.
 
-    The car starts in its own half, roughly facing the target goal; the ball starts in front of
-    it, inside the field; the keeper starts in front of the target goal, facing the field.
+    With a ball, the ball is placed somewhere in front of the target goal and the car behind
+    it, facing it roughly: the car's job is to take the ball to the goal, from near (an easy
+    mission) or far. Without a ball (``avoid``) the car starts in its own half, roughly facing
+    the target half. The keeper starts in front of the target goal, facing the field, clear
+    of car and ball.
 
     Attributes:
-        car_x: Range of the car's x, metres (the target goal line is at +1.8).
-        car_y: Range of the car's y, metres.
-        car_yaw: Range of the car's heading, radians (0 faces the target goal).
-        ball_distance: Range of the ball's distance ahead of the car's centre, metres.
-        ball_bearing: Range of the ball's bearing from the car's heading, radians.
+        ball_goal_distance: Range of the ball's distance from the target goal's centre, metres.
+            Learning from easy missions (LEM) narrows it to short distances first.
+        ball_goal_angle: Range of the ball's direction from the goal's axis, radians.
+        car_behind_ball: Range of the car's distance behind the ball (away from the goal), m.
+        car_heading_noise: Half-range of the car's heading error from facing the ball, rad.
+        car_x: Range of the car's x without a ball, metres (the target goal line is at +1.8).
+        car_y: Range of the car's y without a ball, metres.
+        car_yaw: Range of the car's heading without a ball, radians (0 faces the target goal).
         keeper_x: Range of the keeper's x, metres.
         keeper_y: Range of the keeper's y, metres.
         keeper_yaw_noise: Half-range of the keeper's heading around pi (facing the field).
-
+        clearance: Least distance between the keeper's centre and the car's or ball's, m.
     """
 
+    ball_goal_distance: tuple[float, float] = (0.6, 2.6)
+    ball_goal_angle: tuple[float, float] = (-0.7, 0.7)
+    car_behind_ball: tuple[float, float] = (0.4, 1.0)
+    car_heading_noise: float = 0.5
     car_x: tuple[float, float] = (-1.5, 0.0)
     car_y: tuple[float, float] = (-0.9, 0.9)
     car_yaw: tuple[float, float] = (-math.pi / 3, math.pi / 3)
-    ball_distance: tuple[float, float] = (0.45, 1.0)
-    ball_bearing: tuple[float, float] = (-0.5, 0.5)
     keeper_x: tuple[float, float] = (1.2, 1.6)
     keeper_y: tuple[float, float] = (-0.4, 0.4)
     keeper_yaw_noise: float = 0.3
-    mission_goal_distance: tuple[float, float] | None = None
-    mission_goal_angle: tuple[float, float] = (-0.6, 0.6)
-    mission_heading_noise: float = 0.3
+    clearance: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -275,15 +281,12 @@ class SoccerTask(composer.Task):
         s = self.settings.start
         self._data = physics.data.ptr
         self._data.ctrl[:] = 0.0
-        if s.mission_goal_distance is not None:
-            self._place_mission(physics, random_state, s)
+        if self._ball is not None:
+            car, ball = self._place_behind_ball(physics, random_state, s)
         else:
-            self._place_open(physics, random_state, s)
+            car, ball = self._place_car(physics, random_state, s), None
         if self._keeper is not None:
-            kx = random_state.uniform(*s.keeper_x)
-            ky = random_state.uniform(*s.keeper_y)
-            kyaw = math.pi + random_state.uniform(-s.keeper_yaw_noise, s.keeper_yaw_noise)
-            self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
+            self._place_keeper(random_state, s, car, ball)
         self._scored = self._collided = self._ball_out = False
         self.keeper_chasing = self.keeper_sees_car = False
 
@@ -291,41 +294,42 @@ class SoccerTask(composer.Task):
         """Use ``start`` from the next episode on (a curriculum moves it as learning goes)."""
         self.settings = dataclasses.replace(self.settings, start=start)
 
-    def _place_ball(self, physics, x: float, y: float) -> None:
-        if self._ball is not None:
-            self._ball.set_pose(
-                physics, position=[x, y, self._ball_radius], quaternion=[1.0, 0.0, 0.0, 0.0]
-            )
+    def _place_car(self, physics, random_state, s: StartSettings) -> tuple[float, float]:
+        """Car in its own half, roughly facing the target half (a task without a ball)."""
+        x, y = random_state.uniform(*s.car_x), random_state.uniform(*s.car_y)
+        yaw = random_state.uniform(*s.car_yaw)
+        self._car.set_pose(physics, position=[x, y, 0.0], quaternion=_yaw_quat(yaw))
+        return x, y
 
-    def _place_open(self, physics, random_state, s: StartSettings) -> None:
-        """Car in its own half roughly facing the target goal, ball ahead of it."""
-        car_x = random_state.uniform(*s.car_x)
-        car_y = random_state.uniform(*s.car_y)
-        car_yaw = random_state.uniform(*s.car_yaw)
-        self._car.set_pose(physics, position=[car_x, car_y, 0.0], quaternion=_yaw_quat(car_yaw))
-        if self._ball is not None:
-            d = random_state.uniform(*s.ball_distance)
-            b = car_yaw + random_state.uniform(*s.ball_bearing)
-            lim_x, lim_y = FIELD_HALF_LENGTH - 0.3, FIELD_HALF_WIDTH - 0.2
-            bx = float(np.clip(car_x + d * math.cos(b), -lim_x, lim_x))
-            by = float(np.clip(car_y + d * math.sin(b), -lim_y, lim_y))
-            self._place_ball(physics, bx, by)
-
-    def _place_mission(self, physics, random_state, s: StartSettings) -> None:
-        """Ball at a distance from the goal, the car behind it facing it (LEM)."""
-        d = random_state.uniform(*s.mission_goal_distance)
-        theta = random_state.uniform(*s.mission_goal_angle)
+    def _place_behind_ball(self, physics, random_state, s: StartSettings):
+        """Ball in front of the target goal, car behind it facing it."""
+        d = random_state.uniform(*s.ball_goal_distance)
+        theta = random_state.uniform(*s.ball_goal_angle)
         lim_x, lim_y = FIELD_HALF_LENGTH - 0.3, FIELD_HALF_WIDTH - 0.2
         bx = float(np.clip(FIELD_HALF_LENGTH - d * math.cos(theta), -lim_x, lim_x))
         by = float(np.clip(d * math.sin(theta), -lim_y, lim_y))
-        behind = random_state.uniform(*s.ball_distance)
+        behind = random_state.uniform(*s.car_behind_ball)
         away = math.atan2(by, bx - FIELD_HALF_LENGTH)  # from the goal through the ball
         cx = float(np.clip(bx + behind * math.cos(away), -lim_x - 0.2, lim_x + 0.2))
         cy = float(np.clip(by + behind * math.sin(away), -lim_y - 0.1, lim_y + 0.1))
         heading = math.atan2(by - cy, bx - cx)
-        heading += random_state.uniform(-s.mission_heading_noise, s.mission_heading_noise)
+        heading += random_state.uniform(-s.car_heading_noise, s.car_heading_noise)
         self._car.set_pose(physics, position=[cx, cy, 0.0], quaternion=_yaw_quat(heading))
-        self._place_ball(physics, bx, by)
+        self._ball.set_pose(
+            physics, position=[bx, by, self._ball_radius], quaternion=[1.0, 0.0, 0.0, 0.0]
+        )
+        return (cx, cy), (bx, by)
+
+    def _place_keeper(self, random_state, s: StartSettings, car, ball) -> None:
+        """Keeper in front of the goal, facing the field, clear of car and ball."""
+        others = [p for p in (car, ball) if p is not None]
+        for _ in range(50):  # rejection sampling; the last draw stands if none is clear
+            kx = random_state.uniform(*s.keeper_x)
+            ky = random_state.uniform(*s.keeper_y)
+            if all(math.hypot(kx - ox, ky - oy) >= s.clearance for ox, oy in others):
+                break
+        kyaw = math.pi + random_state.uniform(-s.keeper_yaw_noise, s.keeper_yaw_noise)
+        self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
 
     def before_step(self, physics, action, random_state) -> None:  # noqa: D102
         s = self.settings

@@ -10,14 +10,22 @@ import pytest
 import modsoccer
 from modsoccer.tasks import StartSettings
 
-# A start with the car at the centre facing +x and the ball far away in a corner.
+# The ball on the goal axis 1.5 m ahead of a car at the centre, which faces the target goal.
 CENTRE_START = StartSettings(
-    car_x=(0.0, 0.0),
-    car_y=(0.0, 0.0),
-    car_yaw=(0.0, 0.0),
-    ball_distance=(3.0, 3.0),
-    ball_bearing=(math.pi / 2, math.pi / 2),
+    ball_goal_distance=(0.3, 0.3),
+    ball_goal_angle=(0.0, 0.0),
+    car_behind_ball=(1.5, 1.5),
+    car_heading_noise=0.0,
 )
+
+
+def reset_clear(env):
+    """Reset, then move the ball out of the car's way (behind it, in a corner)."""
+    timestep = env.reset()
+    if env.task.has_ball:
+        env.task._ball.set_pose(env.physics, position=[-1.5, -1.0, 0.1], quaternion=[1, 0, 0, 0])
+        env.physics.forward()
+    return timestep
 
 
 @pytest.fixture(scope="module")

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 import modsoccer
-from tests.conftest import angle_diff
+from tests.conftest import angle_diff, reset_clear
 
 STEPS = 10  # 10 control steps of 0.1 s
 
 
 def drive(env, action: str):
-    ts = env.reset()
-    start = ts.observation["car_pose"].copy()
+    reset_clear(env)
+    start = env.task._car_pose().copy()
     for _ in range(STEPS):
         ts = env.step(modsoccer.ACTIONS.index(action))
     end = ts.observation["car_pose"]
@@ -64,7 +64,7 @@ def test_wheels_do_not_crab():
     from tests.conftest import CENTRE_START
 
     env = modsoccer.load("shoot", seed=3, start=CENTRE_START)
-    ts = env.reset()
+    reset_clear(env)
     for _ in range(30):
         ts = env.step(modsoccer.ACTIONS.index("forward"))
     assert abs(ts.observation["car_pose"][1]) < 0.01
