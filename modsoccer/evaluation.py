@@ -118,7 +118,8 @@ def evaluate_run(
     settings, q, run = load_run(run_dir)
     perception = check_perception(perception or settings.perception)
     spec = MODULES[settings.module]
-    env, perceive = open_env(spec.task, seed, perception, time_limit=settings.episode_seconds)
+    seconds = settings.episode_seconds or spec.episode_seconds
+    env, perceive = open_env(spec.task, seed, perception, time_limit=seconds)
     macro = MacroEnv(env, perceive, make_space(spec), settings.macro)
     metrics = evaluate_policy(macro, greedy_policy(q), episodes)
     return {
@@ -131,12 +132,44 @@ def evaluate_run(
     }
 
 
+def evaluate_random(
+    module: str,
+    episodes: int,
+    perception: str = "projected",
+    seed: int = 12345,
+) -> dict:
+    """The baseline: uniformly random actions (through macro-actions) on a module's task."""
+    from modsoccer.errors import UsageError
+    from modsoccer.modules import MODULES, make_space
+    from modsoccer.perception import check_perception, open_env
+
+    if module not in MODULES:
+        raise UsageError(f"unknown module {module!r}: choose shoot or avoid")
+    if episodes < 1:
+        raise UsageError(f"--episodes must be positive, got {episodes}")
+    spec = MODULES[module]
+    env, perceive = open_env(
+        spec.task, seed, check_perception(perception), time_limit=spec.episode_seconds
+    )
+    macro = MacroEnv(env, perceive, make_space(spec))
+    rng = np.random.default_rng(seed)
+    n_actions = env.action_spec().num_values
+    metrics = evaluate_policy(macro, lambda s: int(rng.integers(n_actions)), episodes)
+    return {"module": module, "policy": "random", "perception": perception, "seed": seed, **metrics}
+
+
 def add_parser(subparsers) -> None:
     """Register ``modsoccer evaluate``."""
     p = subparsers.add_parser(
         "evaluate", help="greedy evaluation of a training run", description=__doc__.splitlines()[0]
     )
-    p.add_argument("--run", required=True, help="the training run folder")
+    p.add_argument("--run", dest="run_dir", help="the training run folder")
+    p.add_argument(
+        "--baseline",
+        choices=("random",),
+        help="evaluate a baseline policy instead of a run (needs --module)",
+    )
+    p.add_argument("--module", help="with --baseline: shoot or avoid")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
     p.add_argument("--perception", default=None, help="projected or camera (default: as trained)")
     p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes")
@@ -148,6 +181,17 @@ def run(args) -> int:
     """Entry point of ``modsoccer evaluate``."""
     import json
 
-    result = evaluate_run(args.run, args.episodes, args.perception, args.seed)
+    from modsoccer.errors import UsageError
+
+    if args.baseline:
+        if not args.module:
+            raise UsageError("--baseline needs --module shoot or --module avoid")
+        result = evaluate_random(
+            args.module, args.episodes, args.perception or "projected", args.seed
+        )
+    elif args.run_dir:
+        result = evaluate_run(args.run_dir, args.episodes, args.perception, args.seed)
+    else:
+        raise UsageError("give --run DIR, or --baseline random --module NAME")
     print(json.dumps(result) if args.json else " ".join(f"{k}={v}" for k, v in result.items()))
     return 0

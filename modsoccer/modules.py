@@ -23,6 +23,9 @@ class ModuleSpec:
         gamma: Its discount factor.
         space: Name of its state space in :mod:`modsoccer.states`.
         success_event: The event that ends an episode well (``scored``), or ``None``.
+        episode_seconds: Episode time limit when learning and evaluating. Avoiding episodes
+            are long (120 s): steps to collision is censored at the episode's length, and a
+            good avoider must have room to be several times better than a random one.
     """
 
     name: str
@@ -30,11 +33,12 @@ class ModuleSpec:
     gamma: float
     space: str
     success_event: str | None
+    episode_seconds: float
 
 
 MODULES: dict[str, ModuleSpec] = {
-    "shoot": ModuleSpec("shoot", "shoot", 0.9, "ShootingSpace", "scored"),
-    "avoid": ModuleSpec("avoid", "avoid", 0.9, "AvoidingSpace", None),
+    "shoot": ModuleSpec("shoot", "shoot", 0.9, "ShootingSpace", "scored", 30.0),
+    "avoid": ModuleSpec("avoid", "avoid", 0.9, "AvoidingSpace", None, 120.0),
 }
 
 

@@ -80,7 +80,7 @@ class TrainSettings:
         epsilon_start: Exploration rate at the start (epsilon-greedy).
         epsilon_end: Exploration rate after ``epsilon_decay_steps`` primitives.
         epsilon_decay_steps: Primitives over which epsilon decays linearly.
-        episode_seconds: Episode time limit, seconds.
+        episode_seconds: Episode time limit, seconds; ``None``: the module's own.
         checkpoint_every: Primitives between checkpoints.
         eval_every: Primitives between greedy evaluations for the learning curve.
         eval_episodes: Episodes a curve evaluation.
@@ -96,7 +96,7 @@ class TrainSettings:
     epsilon_start: float = 0.3
     epsilon_end: float = 0.05
     epsilon_decay_steps: int = 300_000
-    episode_seconds: float = 30.0
+    episode_seconds: float | None = None
     checkpoint_every: int = 50_000
     eval_every: int = 50_000
     eval_episodes: int = 20
@@ -137,13 +137,14 @@ class Trainer:
         self.seed = seed
         self.out = Path(out)
         self.spec: ModuleSpec = MODULES[settings.module]
+        self.episode_seconds = settings.episode_seconds or self.spec.episode_seconds
         env_seq, learner_seq, eval_seq = np.random.SeedSequence(seed).spawn(3)
         self._eval_seed = int(eval_seq.generate_state(1)[0])
         env, perceive = open_env(
             self.spec.task,
             int(env_seq.generate_state(1)[0]),
             settings.perception,
-            time_limit=settings.episode_seconds,
+            time_limit=self.episode_seconds,
         )
         self.space = make_space(self.spec)
         self.macro = MacroEnv(env, perceive, self.space, settings.macro)
@@ -208,7 +209,7 @@ class Trainer:
             if step.last:
                 break
         self.episodes += 1
-        self.recent = [*self.recent[-(RECENT - 1):], success]
+        self.recent = [*self.recent[-(RECENT - 1) :], success]
         self._end_of_episode(success)
 
     def run(self, progress: bool = True) -> dict:
@@ -258,7 +259,7 @@ class Trainer:
                 self.spec.task,
                 self._eval_seed,
                 self.settings.perception,
-                time_limit=self.settings.episode_seconds,
+                time_limit=self.episode_seconds,
             )
             self._eval_env = MacroEnv(env, perceive, make_space(self.spec), self.settings.macro)
         # Re-seed per evaluation, so that every curve point sees the same episodes.
