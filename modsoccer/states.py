@@ -55,6 +55,12 @@ class StateSettings:
             post is the left, taller one, and the mouth turns toward the image's right); the
             reverse is ``left-facing``; in between ``front``. Edge heights are measured by
             :mod:`modsoccer.vision` over the goal's outermost columns.
+        position_margin: Hysteresis of the position bins, as a fraction of the image width: a
+            seen object keeps its position bin until its centroid passes the edge by this much.
+        size_margin: Hysteresis of the size bins, relative to the edge (0.15: a ball that is
+            "large" from 6 % of the image stays large down to 5.1 %).
+        orientation_margin: Hysteresis of the goal's orientation, in natural-log units of the
+            edge-height ratio (0.1: about 10 % in the ratio).
         lost_default: The lost side, ``"left"`` or ``"right"``, of an object not yet seen in
             the episode. Left: a search turns left first, the order of :data:`modsoccer.ACTIONS`,
             and any fixed side is as good as the other for a learner.
@@ -66,6 +72,9 @@ class StateSettings:
     goal_size_edges: tuple[float, float] = (0.04, 0.08)
     keeper_size_edges: tuple[float, float] = (0.02, 0.08)
     orientation_ratio: float = 1.4
+    position_margin: float = 0.04
+    size_margin: float = 0.15
+    orientation_margin: float = 0.1
     lost_default: str = "left"
 
     def __post_init__(self) -> None:
@@ -82,6 +91,23 @@ class StateSettings:
 def _bin(value: float, edges: tuple[float, float]) -> int:
     """0 below the first edge, 1 between the edges, 2 at or above the second."""
     return 0 if value < edges[0] else 1 if value < edges[1] else 2
+
+
+def _sticky_bin(
+    value: float, edges: tuple[float, float], previous: int | None, margins: tuple[float, float]
+) -> int:
+    """:func:`_bin` with hysteresis: keep ``previous`` until ``value`` passes its edge by a margin.
+
+    Feature values near an edge jitter from frame to frame (a ball half occluding a goal post,
+    one pixel of centroid); without hysteresis the state chatters, every chatter ends a
+    macro-action, and each costs a discount.
+    """
+    if previous is not None:
+        lo = -math.inf if previous == 0 else edges[previous - 1] - margins[previous - 1]
+        hi = math.inf if previous == 2 else edges[previous] + margins[previous]
+        if lo <= value < hi:
+            return previous
+    return _bin(value, edges)
 
 
 class StateSpace(ABC):
@@ -143,25 +169,32 @@ class ObjectSpace(StateSpace):
 
     def reset(self) -> None:  # noqa: D102
         self.lost_side = self.settings.lost_default
+        self._last: tuple[int, int, int] | None = None  # bins while the object stays in view
 
-    def _orientation(self, blob: Blob) -> int:
-        r = self.settings.orientation_ratio
-        left, right = max(blob.left_height, 1.0), max(blob.right_height, 1.0)
-        if left >= r * right:
-            return 2  # left edge taller: seen from the goal's left, mouth turned right
-        if right >= r * left:
-            return 0
-        return 1
+    def _orientation(self, blob: Blob, previous: int | None) -> int:
+        # log(left / right) against +-log(ratio): left edge taller (positive) is right-facing,
+        # seen from the goal's left with the mouth turned toward the image's right.
+        s = self.settings
+        skew = math.log(max(blob.left_height, 1.0) / max(blob.right_height, 1.0))
+        edge = math.log(s.orientation_ratio) - 1e-9  # "at least r times": both edges inclusive
+        m = s.orientation_margin
+        return _sticky_bin(skew, (-edge, edge), previous, (m, m))
 
     def encode(self, percept: Percept) -> int:  # noqa: D102
         blob = getattr(percept, self.name)
         if blob is None:
+            self._last = None
             return self.n_seen + (self.lost_side == "right")
+        s, last = self.settings, self._last
         x = blob.cx / percept.width
         self.lost_side = "left" if x < 0.5 else "right"
-        position = _bin(x, self.settings.x_edges)
-        size = _bin(blob.area / (percept.width * percept.height), self.size_edges)
-        orient = self._orientation(blob) if self.n_orient > 1 else 0
+        pm = s.position_margin
+        position = _sticky_bin(x, s.x_edges, last and last[0], (pm, pm))
+        area = blob.area / (percept.width * percept.height)
+        sm = tuple(s.size_margin * e for e in self.size_edges)
+        size = _sticky_bin(area, self.size_edges, last and last[1], sm)
+        orient = self._orientation(blob, last and last[2]) if self.n_orient > 1 else 0
+        self._last = (position, size, orient)
         return (position * len(SIZES) + size) * self.n_orient + orient
 
     def describe(self, index: int) -> str:  # noqa: D102

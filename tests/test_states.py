@@ -97,6 +97,7 @@ def test_bin_edges_belong_to_the_upper_bin():
     assert (
         space.describe(space.encode(percept(ball=blob(S.x_edges[0], lo)))) == "ball=centre/medium"
     )
+    space.reset()  # forget the bins, which would otherwise hold (hysteresis)
     assert space.describe(space.encode(percept(ball=blob(S.x_edges[1], hi)))) == "ball=right/large"
 
 
@@ -105,6 +106,7 @@ def test_goal_orientation_follows_the_height_ratio():
     r = S.orientation_ratio
 
     def orientation(left: float, right: float) -> str:
+        space.reset()
         return space.describe(space.encode(percept(goal=blob(0.5, 0.05, (left, right))))).split(
             "/"
         )[-1]
@@ -197,3 +199,42 @@ def test_coverage_counts_every_frame():
     cov = states.coverage(episodes=2, steps=15, seed=3)
     assert cov.n == 319 and sum(cov.counts) == cov.frames > 0
     assert 0 < cov.visited <= cov.n and cov.share == cov.visited / 319
+
+
+def test_bins_hold_within_the_hysteresis_margin():
+    space = states.BallSpace()
+    lo, hi = S.ball_size_edges
+    first = space.describe(space.encode(percept(ball=blob(0.5, hi * 1.01))))
+    assert first == "ball=centre/large"
+    # Jitter just under the edge, within the margin, keeps the bin ...
+    assert space.describe(space.encode(percept(ball=blob(0.5, hi * 0.95)))) == "ball=centre/large"
+    # ... and leaving it by more than the margin changes it.
+    size_out = hi * (1 - 1.5 * S.size_margin)
+    assert space.describe(space.encode(percept(ball=blob(0.5, size_out)))) == "ball=centre/medium"
+    x_in, x_out = S.x_edges[1] - S.position_margin / 2, S.x_edges[1] - 2 * S.position_margin
+    space.reset()
+    space.encode(percept(ball=blob(S.x_edges[1] + 0.01, lo * 2)))
+    assert space.describe(space.encode(percept(ball=blob(x_in, lo * 2)))).startswith("ball=right")
+    assert space.describe(space.encode(percept(ball=blob(x_out, lo * 2)))).startswith("ball=centre")
+
+
+def test_hysteresis_is_forgotten_when_the_object_is_lost():
+    space = states.BallSpace()
+    hi = S.ball_size_edges[1]
+    space.encode(percept(ball=blob(0.5, hi * 1.01)))
+    space.encode(percept())  # lost
+    assert space.describe(space.encode(percept(ball=blob(0.5, hi * 0.95)))) == "ball=centre/medium"
+
+
+def test_orientation_holds_within_its_margin():
+    space = states.GoalSpace()
+    r = S.orientation_ratio
+
+    def orientation(left: float, right: float) -> str:
+        return space.describe(space.encode(percept(goal=blob(0.5, 0.05, (left, right))))).split(
+            "/"
+        )[-1]
+
+    assert orientation(10 * r * 1.02, 10) == "right-facing"
+    assert orientation(10 * r * 0.95, 10) == "right-facing"  # log margin 0.1 is ~10 %
+    assert orientation(10 * r * 0.8, 10) == "front"
