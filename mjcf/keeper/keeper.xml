@@ -16,7 +16,7 @@
       </default>
       <default class="planar_slide">
         <joint type="slide" damping="0" armature="0.01"/>
-        <velocity kv="60" ctrlrange="-1 1" forcerange="-60 60"/>
+        <velocity kv="60" ctrlrange="-1 1" forcerange="-15 15"/>
       </default>
       <default class="planar_turn">
         <joint type="hinge" axis="0 0 1" damping="0" armature="0.005"/>
