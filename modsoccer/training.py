@@ -74,7 +74,13 @@ class TrainSettings:
         steps: Budget in primitives (0.1 s control steps); the run stops at the first episode
             end past it.
         perception: ``projected`` (fast, no rendering) or ``camera``.
-        alpha: Learning rate.
+        alpha: Learning rate of a pair's first update. It decays with the pair's visits n as
+            ``max(alpha_min, alpha / (1 + n / alpha_visits))`` (the paper's alpha_t): a
+            constant rate kept the greedy policy of aliased states flapping between actions
+            (evaluated success swung between 10 and 75 % from one 50,000-step point to the
+            next), a decaying one settles it.
+        alpha_min: Floor of the decaying learning rate.
+        alpha_visits: Visits over which the learning rate halves.
         discount_mode: ``per_action`` (gamma per macro-action, as in the paper) or
             ``per_primitive`` (gamma ** k).
         epsilon_start: Exploration rate at the start (epsilon-greedy).
@@ -92,6 +98,8 @@ class TrainSettings:
     steps: int = 400_000
     perception: str = "projected"
     alpha: float = 0.25
+    alpha_min: float = 0.02
+    alpha_visits: float = 50.0
     discount_mode: str = "per_action"
     epsilon_start: float = 0.3
     epsilon_end: float = 0.05
@@ -201,7 +209,10 @@ class Trainer:
             step = self.macro.step(a)
             terminal = step.last and step.discount == 0.0
             discount = discount_for(step.k, gamma, settings.discount_mode, terminal)
-            q.update(s, a, step.reward, discount, step.state, settings.alpha)
+            alpha = max(
+                settings.alpha_min, settings.alpha / (1.0 + q.visits[s, a] / settings.alpha_visits)
+            )
+            q.update(s, a, step.reward, discount, step.state, alpha)
             self.steps += step.k
             self.updates += 1
             s = step.state
