@@ -5,9 +5,12 @@ What is counted:
   depends on the state space, primitives are physical time.
 - Success of shooting: the share of episodes that end in a goal within the time limit.
 - Steps to shooting: mean primitives from the start to the goal, over successful episodes.
-- Steps to collision: mean primitives from the start to the first car-keeper contact. An
-  episode without a collision counts with its full length (a lower bound: it is censored),
-  and the share of such episodes is reported beside it.
+- Steps to collision: the mean number of primitives between collisions, over all evaluation
+  episodes together (all primitives / all collisions), as the paper's Table 1 reports it
+  (there it exceeds the steps to shooting, so it spans episodes). A collision is a contact
+  that begins. With no collision at all, the total is reported and flagged as censored.
+  Steps to the *first* collision of each episode, censored at the episode's length, are
+  reported beside it.
 """
 
 from __future__ import annotations
@@ -59,28 +62,37 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
             return EpisodeResult(primitives, step.scored, first, collisions, ret)
 
 
-def summarise(results: list[EpisodeResult]) -> dict:
-    """The Table 1 metrics of a list of episodes."""
+def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
+    """The Table 1 metrics of a list of episodes (collision figures only with a keeper)."""
     n = len(results)
     goals = [r for r in results if r.scored]
-    to_collision = [
-        r.first_collision if r.first_collision is not None else r.primitives for r in results
-    ]
-    return {
+    out = {
         "episodes": n,
         "success_pct": 100.0 * len(goals) / n if n else float("nan"),
         "mean_steps_to_shoot": float(np.mean([r.primitives for r in goals])) if goals else None,
-        "mean_steps_to_collision": float(np.mean(to_collision)) if n else None,
-        "no_collision_pct": 100.0 * sum(r.first_collision is None for r in results) / n,
-        "collisions_per_episode": float(np.mean([r.collisions for r in results])),
         "mean_return": float(np.mean([r.ret for r in results])),
         "mean_primitives": float(np.mean([r.primitives for r in results])),
     }
+    if keeper:
+        total = sum(r.primitives for r in results)
+        collisions = sum(r.collisions for r in results)
+        first = [
+            r.first_collision if r.first_collision is not None else r.primitives for r in results
+        ]
+        out |= {
+            "mean_steps_to_collision": total / collisions if collisions else float(total),
+            "collisions_censored": collisions == 0,
+            "collisions": collisions,
+            "mean_steps_to_first_collision": float(np.mean(first)),
+            "no_collision_pct": 100.0 * sum(r.first_collision is None for r in results) / n,
+        }
+    return out
 
 
 def evaluate_policy(macro: MacroEnv, policy: Policy, episodes: int) -> dict:
     """Run ``episodes`` episodes and summarise them."""
-    return summarise([run_episode(macro, policy) for _ in range(episodes)])
+    results = [run_episode(macro, policy) for _ in range(episodes)]
+    return summarise(results, keeper=macro.env.task.has_keeper)
 
 
 def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int) -> np.ndarray:

@@ -288,7 +288,7 @@ class Trainer:
                 m["success_pct"],
                 m["mean_return"],
                 np.nan if m["mean_steps_to_shoot"] is None else m["mean_steps_to_shoot"],
-                m["mean_steps_to_collision"],
+                m.get("mean_steps_to_collision", np.nan),
                 100.0 * float(np.mean(self.recent)) if self.recent else np.nan,
             ]
         )

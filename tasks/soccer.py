@@ -83,7 +83,9 @@ class TaskSettings:
         steer_angle: Front-wheel steering angle of the turning primitives, radians (the rear
             wheels take the opposite angle).
         goal_reward: Reward for a goal (paper: 1).
-        collision_reward: Reward for each control step with car-keeper contact (paper: -0.3).
+        collision_reward: Reward for a collision (paper: -0.3): a control step with car-keeper
+            contact that follows one without. A keeper that keeps pushing is one collision, not
+            one a step; the paper's "mean steps to collision" counts collisions the same way.
         ball_damping: Damping of the ball's rotation, N m s/rad: rolling resistance, so that a
             kicked ball slows and stops on the carpet.
         start: Start-pose ranges.
@@ -135,7 +137,8 @@ class SoccerTask(composer.Task):
         Everything but ``camera`` is privileged: for analysis and logging, not for learners.
 
     Reward:
-        ``goal_reward`` when ``scored``, plus ``collision_reward`` when ``collided``.
+        ``goal_reward`` when ``scored``, plus ``collision_reward`` when ``collided`` begins (the
+        step before had no contact).
 
     Episode End:
         On a goal (discount 0), when the ball's centre leaves the field other than into the
@@ -174,6 +177,7 @@ class SoccerTask(composer.Task):
         self.keeper_sees_car = False
         self._scored = False
         self._collided = False
+        self._was_in_contact = False
         self._ball_out = False
         self._build_observables()
 
@@ -287,7 +291,7 @@ class SoccerTask(composer.Task):
             car, ball = self._place_car(physics, random_state, s), None
         if self._keeper is not None:
             self._place_keeper(random_state, s, car, ball)
-        self._scored = self._collided = self._ball_out = False
+        self._scored = self._collided = self._ball_out = self._was_in_contact = False
         self.keeper_chasing = self.keeper_sees_car = False
 
     def set_start(self, start: StartSettings) -> None:
@@ -340,6 +344,7 @@ class SoccerTask(composer.Task):
         ctrl[self._drive_ids] = primitive.drive * s.forward_speed / 0.05  # wheel radius 0.05 m
         if self._keeper is not None:
             self._keeper_step(random_state)
+        self._was_in_contact = self._collided
         self._scored = self._collided = False
 
     def _keeper_step(self, random_state) -> None:
@@ -387,7 +392,8 @@ class SoccerTask(composer.Task):
     # ----------------------------------------------------------------- outcome
     def get_reward(self, physics) -> float:  # noqa: D102
         s = self.settings
-        return float(s.goal_reward * self._scored + s.collision_reward * self._collided)
+        onset = self._collided and not self._was_in_contact
+        return float(s.goal_reward * self._scored + s.collision_reward * onset)
 
     def should_terminate_episode(self, physics) -> bool:  # noqa: D102
         return self._scored or self._ball_out

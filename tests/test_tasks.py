@@ -58,12 +58,17 @@ def test_keeper_driven_into_the_car_collides():
     env = keeper_env(chase_probability=1.0)
     env.reset()
     set_car(env, 0.2, 0.0, 0.0)  # 0.8 m in front of the keeper, which faces -x
-    collided = []
+    collided, rewards = [], []
     for _ in range(60):
         ts = env.step(STOP)
         collided.append(bool(ts.observation["collided"]))
+        rewards.append(ts.reward)
     assert any(collided)
-    assert ts.reward == pytest.approx(-0.3) or not collided[-1]
+    first = collided.index(True)
+    # A collision costs -0.3 when contact begins; holding contact is the same collision.
+    assert rewards[first] == pytest.approx(-0.3) and all(r == 0 for r in rewards[:first])
+    onsets = sum(c and not p for c, p in zip(collided, [False, *collided[:-1]], strict=True))
+    assert sum(rewards) == pytest.approx(-0.3 * onsets)
 
 
 def test_keeper_chases_with_probability_0_6_when_car_in_view():
