@@ -1,0 +1,197 @@
+"""Projected perception: behaviour, exact pixel rule, and agreement with the camera path."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+import modsoccer
+from modsoccer import states, vision
+from modsoccer.policies import chase_policy
+from modsoccer.projection import LABELS, Projector, _fill, _row_polygons
+from modsoccer.tasks.camera import camera, render
+from tests.conftest import set_car
+
+W, H = 128, 112
+
+
+@pytest.fixture(scope="module")
+def scene():
+    """A shoot_avoid world without the camera, and its projector (built before the reset that
+    recompiles the physics, as :mod:`modsoccer.perception` builds it)."""
+    env = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
+    projector = Projector(env)
+    env.reset()
+    yield env, projector
+    env.close()
+
+
+def place(env, ball=(3.0, 3.0), keeper=(-3.0, 3.0), car=(0.0, 0.0, 0.0)) -> None:
+    """Car at (x, y, yaw) facing the target goal by default; ball and keeper at (x, y)."""
+    qpos = env.physics.named.data.qpos
+    qpos["ball/free/"][:3] = [ball[0], ball[1], 0.1]
+    qpos["ball/free/"][3:] = [1.0, 0.0, 0.0, 0.0]
+    qpos["keeper/x"], qpos["keeper/y"], qpos["keeper/yaw"] = keeper[0], keeper[1], math.pi
+    set_car(env, *car)  # also recomputes positions
+
+
+def test_ball_straight_ahead_is_at_the_horizontal_centre(scene):
+    env, projector = scene
+    place(env, ball=(1.0, 0.0))
+    ball = projector.percept(env.physics).ball
+    assert ball is not None
+    assert ball.cx == pytest.approx((W - 1) / 2, abs=0.5)  # pixel centres run 0 .. W - 1
+
+
+def test_ball_to_the_left_is_left_of_centre(scene):
+    env, projector = scene
+    place(env, ball=(1.0, 0.3))
+    assert projector.percept(env.physics).ball.cx < W / 2 - 10
+
+
+def test_nearer_ball_is_larger(scene):
+    env, projector = scene
+    areas = []
+    for distance in (0.6, 0.9, 1.5):
+        place(env, ball=(distance, 0.0))
+        areas.append(projector.percept(env.physics).ball.area)
+    assert areas[0] > areas[1] > areas[2] > 0
+
+
+def test_keeper_hides_the_ball_behind_it(scene):
+    env, projector = scene
+    place(env, ball=(1.6, 0.0), keeper=(3.0, 3.0))
+    assert projector.percept(env.physics).ball is not None
+    place(env, ball=(1.6, 0.0), keeper=(1.0, 0.0))  # on the line of sight, in front
+    percept = projector.percept(env.physics)
+    assert percept.ball is None and percept.keeper is not None
+
+
+def test_ball_in_front_of_the_keeper_hides_part_of_it(scene):
+    env, projector = scene
+    place(env, ball=(3.0, 3.0), keeper=(1.4, 0.0))
+    alone = projector.percept(env.physics).keeper.area
+    place(env, ball=(0.8, 0.0), keeper=(1.4, 0.0))
+    percept = projector.percept(env.physics)
+    assert percept.ball is not None and percept.keeper.area < alone
+
+
+def test_objects_behind_the_camera_are_not_seen(scene):
+    env, projector = scene
+    place(env, ball=(-1.0, 0.0), keeper=(-1.0, 0.5))
+    percept = projector.percept(env.physics)
+    assert percept.ball is None and percept.keeper is None
+
+
+def test_target_goal_seen_from_the_centre(scene):
+    env, projector = scene
+    place(env)
+    goal = projector.percept(env.physics).goal
+    assert goal is not None
+    assert goal.cx == pytest.approx((W - 1) / 2, abs=1.0)
+
+
+def test_labels_are_one_class_per_pixel(scene):
+    env, projector = scene
+    place(env, ball=(1.0, 0.0))
+    img = projector.labels(env.physics)
+    assert img.shape == (H, W) and img.dtype == np.uint8
+    assert set(np.unique(img)) <= {0, *LABELS.values(), max(LABELS.values()) + 1}
+    assert (img == LABELS["ball"]).any() and (img == LABELS["goal"]).any()
+
+
+def _inside_centres(poly: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Brute force: the pixel centres inside a convex polygon (either orientation)."""
+    yy, xx = np.mgrid[0:height, 0:width].astype(float)
+    p = poly.reshape(-1, 2).astype(float)
+    sides = []
+    for a, b in zip(p, np.roll(p, -1, axis=0), strict=True):
+        sides.append((b[0] - a[0]) * (yy - a[1]) - (b[1] - a[1]) * (xx - a[0]))
+    sides = np.array(sides)
+    return (sides >= 0).all(axis=0) | (sides <= 0).all(axis=0)
+
+
+def test_fill_colours_exactly_the_pixels_whose_centres_are_inside():
+    rng = np.random.default_rng(0)
+    hulls = []
+    for scale in (0.8, 3.0, 12.0, 40.0):
+        for _ in range(40):
+            pts = rng.random((8, 2)) * scale + rng.random(2) * (60 - scale)
+            hulls.append(cv2.convexHull(pts.astype(np.float32)))
+    wrong = total = 0
+    for hull, poly in zip(hulls, _row_polygons(hulls, 64), strict=True):
+        img = np.zeros((64, 64), np.uint8)
+        if poly is not None:
+            _fill(img, poly, 1)
+        truth = _inside_centres(hull, 64, 64)
+        wrong += int(((img > 0) != truth).sum())
+        total += int(truth.sum())
+    # Only centres within 1/256 pixel of an edge may go either way.
+    assert wrong <= 0.002 * total
+
+
+def test_masks_match_the_renderers_segmentation():
+    env = modsoccer.load("shoot_avoid", seed=1)
+    env.reset()
+    projector = Projector(env)
+    s = env.task.settings
+    cam = camera(env.physics, env.task.car.camera, s.camera_height, s.camera_width)
+    geoms = env.task.object_geoms(env.physics)
+    rng = np.random.default_rng(1)
+    chase = chase_policy(rng)
+    inter = dict.fromkeys(("ball", "goal", "keeper"), 0)
+    union = dict.fromkeys(("ball", "goal", "keeper"), 0)
+    timestep = env.reset()
+    for _ in range(120):
+        seg = render(cam, segmentation=True)
+        ids = np.where(seg[..., 1] == 5, seg[..., 0], -1)  # 5: mjOBJ_GEOM
+        img = projector.labels(env.physics)
+        for name in inter:
+            truth, mine = np.isin(ids, geoms[name]), img == LABELS[name]
+            inter[name] += int((truth & mine).sum())
+            union[name] += int((truth | mine).sum())
+        if timestep.last():
+            timestep = env.reset()
+        action = chase(timestep.observation) if rng.uniform() < 0.5 else int(rng.integers(7))
+        timestep = env.step(action)
+    env.close()
+    for name in inter:
+        assert union[name] > 0
+        assert inter[name] / union[name] > 0.97, name
+
+
+def test_same_discrete_states_as_the_camera_path():
+    """Seeded rollouts, half chase policy and half random steps: the shooting and avoiding
+    states from the projected percept equal those from the rendered image in 97 % of frames."""
+    frames = agree = 0
+    for seed in (0, 1):
+        env = modsoccer.load("shoot_avoid", seed=seed)
+        projector = Projector(env)
+        rng = np.random.default_rng(seed)
+        chase = chase_policy(rng)
+        camera_spaces = (states.ShootingSpace(), states.AvoidingSpace())
+        projected_spaces = (states.ShootingSpace(), states.AvoidingSpace())
+        for _ in range(3):
+            timestep = env.reset()
+            for space in (*camera_spaces, *projected_spaces):
+                space.reset()
+            for _ in range(60):
+                seen = vision.extract(timestep.observation["camera"])
+                projected = projector.percept(env.physics)
+                same = all(
+                    a.encode(seen) == b.encode(projected)
+                    for a, b in zip(camera_spaces, projected_spaces, strict=True)
+                )
+                frames += 1
+                agree += same
+                if timestep.last():
+                    break
+                chasing = rng.uniform() < 0.5
+                action = chase(timestep.observation) if chasing else int(rng.integers(7))
+                timestep = env.step(action)
+        env.close()
+    assert frames > 200
+    assert agree / frames >= 0.97
