@@ -87,6 +87,37 @@ def _cylinder_points(radius: float, half_height: float, every: int = 1) -> np.nd
     )
 
 
+def _face_planes(gtype: int, pos: np.ndarray, rot: np.ndarray, size: np.ndarray) -> list:
+    """The planes of a solid's flat faces, ``(normal, offset)`` with ``normal . p = offset``,
+    outward: a box's six faces, a cylinder's two caps.
+    """
+    axes = range(3) if gtype == _BOX else (2,)
+    half = size if gtype == _BOX else (0.0, 0.0, size[1])
+    planes = []
+    for k in axes:
+        for sign in (1.0, -1.0):
+            normal = sign * rot[:, k]
+            planes.append((normal, float(normal @ pos + half[k])))
+    return planes
+
+
+def _separating_plane(a: np.ndarray, b: np.ndarray, planes: list, slack: float = 0.01):
+    """A plane between two point sets, from candidate face planes.
+
+    Returns:
+        ``(normal, offset)`` with ``b`` on the side ``normal . p > offset`` and ``a`` on the
+        other, both within ``slack`` metres (solids may touch or overlap a little), or
+        ``None``.
+    """
+    best = None
+    for normal, offset in planes:
+        for n, d in ((normal, offset), (-normal, -offset)):
+            overlap = max(float((a @ n).max()) - d, 0.0) + max(d - float((b @ n).min()), 0.0)
+            if overlap <= slack and (best is None or overlap < best[0]):
+                best = (overlap, tuple(float(x) for x in n), d)
+    return None if best is None else best[1:]
+
+
 def _homogeneous(points: np.ndarray) -> np.ndarray:
     return np.column_stack([points, np.ones(len(points))])
 
@@ -155,6 +186,7 @@ class Projector:
             float,
         )
         self._offset = np.array([0, 0, 0, 0, 0, 0, 0, -self._near, self._near], float)
+        self._intrinsics = np.ascontiguousarray(self._basis[:, :3])
         self._world_to_clip = np.zeros((4, 9))
         self._body_to_world = np.eye(4)
         self._build_items(physics)
@@ -174,6 +206,7 @@ class Projector:
 
         static_pts, static_items, spheres = [], [], []
         dynamic: dict[int, list] = {}
+        faces: dict[int, list] = {}  # face planes of moving solids, in their body's frame
         for g in range(model.ngeom):
             body, gtype = int(model.geom_bodyid[g]), int(model.geom_type[g])
             if (
@@ -215,15 +248,27 @@ class Projector:
                 # In the frame of the geom's body, so that one product per body moves them.
                 rot = np.empty(9)
                 mujoco.mju_quat2Mat(rot, model.geom_quat[g])
-                in_body = model.geom_pos[g] + local @ rot.reshape(3, 3).T
+                rot = rot.reshape(3, 3)
+                in_body = model.geom_pos[g] + local @ rot.T
                 dynamic.setdefault(body, []).append((g, label, gtype, False, in_body))
+                faces[g] = _face_planes(gtype, model.geom_pos[g], rot, size)
 
         items = list(static_items)
         self._static_h = _homogeneous(np.concatenate(static_pts)) if static_pts else None
         self._bodies = []
+        # Solids of one moving body (the keeper and its wheels) keep their arrangement: a
+        # plane between two of them, fixed in the body, says which one hides the other.
+        self._body_pairs = []
         for body, geoms in dynamic.items():
             self._bodies.append((body, _homogeneous(np.concatenate([p for *_, p in geoms]))))
+            first = len(items)
             items += [(g, label, gtype, ground, len(p)) for g, label, gtype, ground, p in geoms]
+            for i, (ga, *_, pa) in enumerate(geoms):
+                for j in range(i + 1, len(geoms)):
+                    gb, pb = geoms[j][0], geoms[j][4]
+                    plane = _separating_plane(pa, pb, faces[ga] + faces[gb])
+                    if plane is not None:
+                        self._body_pairs.append((body, first + i, first + j, *plane))
         counts = np.array([n for *_, n in items], np.intp)
         self._starts = np.cumsum(counts) - counts
         self._slices = [(int(s), int(s + n)) for s, n in zip(self._starts, counts, strict=True)]
@@ -302,6 +347,7 @@ class Projector:
             crossing = (reach[:, 5] > 0).tolist()
             with np.errstate(divide="ignore", invalid="ignore"):
                 uv = (clip[:, :2] / clip[:, 2:3]).astype(np.float32)
+            uv3 = uv.reshape(-1, 1, 2)
         for index in self._order(data, cam_pos, cam_mat, visible):
             hole = None
             if index < 0:
@@ -314,7 +360,8 @@ class Projector:
                 label = self._label[index]
                 s, e = self._slices[index]
                 if not crossing[index]:
-                    outline = cv2.convexHull(uv[s:e])
+                    # Paint on the ground is a face in order already; solids need their hull.
+                    outline = uv3[s:e] if self._ground[index] else cv2.convexHull(uv[s:e])
                 elif self._ground[index]:
                     # Paint under the car: what lies behind the near plane is cut off. The cut
                     # itself lies on the ground far below the view.
@@ -389,6 +436,20 @@ class Projector:
             else:
                 dx, dy, dz = max(lx - size[0], 0.0), max(ly - size[1], 0.0), max(lz - size[2], 0.0)
                 keys.append((math.sqrt(dx * dx + dy * dy + dz * dz), i))
+        if self._body_pairs and keys:
+            dist = {i: d for d, i in keys}
+            frames = {}
+            for body, a, b, normal, offset in self._body_pairs:
+                if a not in dist or b not in dist:
+                    continue
+                if body not in frames:
+                    frames[body] = self._to_body(body, data, cx, cy, cz)
+                local = frames[body]
+                b_front = sum(n * c for n, c in zip(normal, local, strict=True)) > offset
+                near, far = (b, a) if b_front else (a, b)
+                if dist[near] >= dist[far]:
+                    dist[near] = dist[far] - 1e-9
+            keys = [(dist[i], i) for _, i in keys]
         for k, (g, _, radius) in enumerate(self._spheres):
             centre = data.geom_xpos[g].tolist()
             if self._sphere_out_of_view(centre, cam_pos, cam_mat, radius):
@@ -404,6 +465,18 @@ class Projector:
             keys.append((d, -1 - k))
         keys.sort(reverse=True)
         return first + [i for _, i in keys]
+
+    @staticmethod
+    def _to_body(body: int, data, cx: float, cy: float, cz: float) -> tuple[float, ...]:
+        """The camera position in a body's frame."""
+        px, py, pz = data.xpos[body].tolist()
+        m = data.xmat[body].tolist()
+        rx, ry, rz = cx - px, cy - py, cz - pz
+        return (
+            rx * m[0] + ry * m[3] + rz * m[6],
+            rx * m[1] + ry * m[4] + rz * m[7],
+            rx * m[2] + ry * m[5] + rz * m[8],
+        )
 
     def _sphere_out_of_view(self, centre, cam_pos, cam_mat, radius: float) -> bool:
         """Whether a sphere lies wholly outside the view."""
@@ -447,11 +520,12 @@ class Projector:
         e1 = (-az / h, 0.0, ax / h)
         e2 = (ay * e1[2], az * e1[0] - ax * e1[2], -ay * e1[0])
         shrink, rho = 1.0 - r2 / dist2, radius * math.sqrt(1.0 - r2 / dist2)
-        ring = _CIRCLE @ (np.array([e1, e2]) * rho)
+        span = ((e1[0] * rho, e1[1] * rho, e1[2] * rho), (e2[0] * rho, e2[1] * rho, e2[2] * rho))
+        ring = _CIRCLE @ span
         ring += (cx * shrink, cy * shrink, cz * shrink)
         gap = depth - self._near  # how far the centre lies beyond the near plane
         if gap >= radius:
-            return cv2.convexHull(self._project(ring)), None
+            return self._project(ring), None  # in order around the ellipse already
         # The near plane cuts a disc off the sphere's front.
         disc = math.sqrt(r2 - gap * gap)
         rim = np.column_stack(
@@ -466,8 +540,8 @@ class Projector:
 
     def _project(self, cam: np.ndarray) -> np.ndarray:
         """Pixel coordinates of camera-frame points in front of the camera, (N, 1, 2)."""
-        uv = cam[:, :2] / -cam[:, 2:3] * self._scale + self._centre
-        return uv.astype(np.float32).reshape(-1, 1, 2)
+        uvd = cam @ self._intrinsics  # homogeneous pixel coordinates
+        return (uvd[:, :2] / uvd[:, 2:]).astype(np.float32).reshape(-1, 1, 2)
 
     def _clipped_face(self, clip: np.ndarray) -> np.ndarray | None:
         """Outline of a flat convex polygon (vertices in order around it) cut by the near
