@@ -35,6 +35,7 @@ How it matches MuJoCo's renderer:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import mujoco
@@ -672,3 +673,203 @@ def _row_polygons(outlines: list[np.ndarray], height: int) -> list[np.ndarray | 
     for n, e in zip(kept.tolist(), bounds.tolist(), strict=True):
         out.append(fixed[e - 2 * n : e] if n else None)
     return out
+
+
+# ------------------------------------------------------------------------------- diagnostics
+@dataclass(frozen=True)
+class Comparison:
+    """How the projected path compares with the camera path over seeded rollouts.
+
+    Attributes:
+        frames: Frames compared.
+        same: Frames whose state agrees, per space: ``shooting``, ``avoiding``, and
+            ``composite`` (both).
+        differing: Frames where each factor (``ball``, ``goal``, ``keeper``) differs.
+        confusion: ``(camera state, projected state) -> frames``, for the differing factors.
+        iou: Intersection over union of the label masks with MuJoCo's segmentation, pooled
+            over all frames, per class.
+    """
+
+    frames: int
+    same: dict[str, int]
+    differing: dict[str, int]
+    confusion: dict[tuple[str, str], int]
+    iou: dict[str, float]
+
+
+def compare(
+    seeds: tuple[int, ...] = (0, 1, 2),
+    episodes: int = 4,
+    steps: int = 100,
+    chase_share: float = 0.5,
+    task: str = "shoot_avoid",
+) -> Comparison:
+    """Roll out seeded episodes with the camera on and compare both paths frame by frame.
+
+    Each step follows the scripted chase policy with probability ``chase_share`` and a random
+    primitive otherwise (as :func:`modsoccer.states.coverage` does). States come from
+    :mod:`modsoccer.states`, each path with its own encoders (the lost side is a memory).
+    """
+    from collections import Counter
+
+    import modsoccer
+    from modsoccer import states
+    from modsoccer.policies import chase_policy
+    from modsoccer.tasks.camera import camera, render
+
+    same, differing, confusion = Counter(), Counter(), Counter()
+    inter, union = Counter(), Counter()
+    frames = 0
+    for seed in seeds:
+        env = modsoccer.load(task, seed=seed)
+        projector = Projector(env)
+        rng = np.random.default_rng(seed)
+        chase = chase_policy(rng)
+        cam = None
+        for _ in range(episodes):
+            timestep = env.reset()
+            if cam is None:  # the first reset compiles the physics
+                s = env.task.settings
+                cam = camera(env.physics, env.task.car.camera, s.camera_height, s.camera_width)
+                geoms = env.task.object_geoms(env.physics)
+            spaces = [
+                (states.BallSpace(), states.GoalSpace(), states.AvoidingSpace()) for _ in "cp"
+            ]
+            for _ in range(steps):
+                seen = vision.extract(timestep.observation["camera"])
+                projected = projector.percept(env.physics)
+                agree = {}
+                for a, b in zip(*spaces, strict=True):
+                    ia, ib = a.encode(seen), b.encode(projected)
+                    agree[a.name] = ia == ib
+                    if ia != ib:
+                        differing[a.name] += 1
+                        confusion[(a.describe(ia), b.describe(ib))] += 1
+                same["shooting"] += agree["ball"] and agree["goal"]
+                same["avoiding"] += agree["keeper"]
+                same["composite"] += all(agree.values())
+                frames += 1
+                seg = render(cam, segmentation=True)
+                ids = np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+                img = projector.labels(env.physics)
+                for name in CLASSES:
+                    truth, mine = np.isin(ids, geoms[name]), img == LABELS[name]
+                    inter[name] += int((truth & mine).sum())
+                    union[name] += int((truth | mine).sum())
+                if timestep.last():
+                    break
+                chasing = rng.uniform() < chase_share
+                action = chase(timestep.observation) if chasing else int(rng.integers(7))
+                timestep = env.step(action)
+        env.close()
+    return Comparison(
+        frames=frames,
+        same=dict(same),
+        differing=dict(differing),
+        confusion=dict(confusion.most_common()),
+        iou={name: inter[name] / union[name] for name in CLASSES if union[name]},
+    )
+
+
+def benchmark(steps: int = 500, seed: int = 0, repeats: int = 3) -> dict[str, float]:
+    """Per-call cost of the projected path, and the camera-free loop's throughput.
+
+    Costs are best-of-``repeats`` means over the states of a random rollout, in microseconds
+    of this process's CPU time (``time.thread_time``): a neighbour's load on a shared
+    machine then inflates them less.
+    """
+    import time
+
+    import modsoccer
+    from modsoccer import states
+
+    env = modsoccer.load("shoot_avoid", seed=seed, render_camera=False)
+    projector = Projector(env)
+    rng = np.random.default_rng(seed)
+    actions = rng.integers(7, size=steps).tolist()
+    env.reset()  # compiles the physics
+    physics = env.physics
+    recorded = []
+    for action in actions:
+        if env.step(action).last():
+            env.reset()
+        recorded.append(physics.get_state().copy())
+
+    def cost(fn) -> float:
+        best = math.inf
+        for _ in range(repeats):
+            total = 0.0
+            for state in recorded:
+                physics.set_state(state)
+                physics.forward()
+                start = time.thread_time()
+                fn(physics)
+                total += time.thread_time() - start
+            best = min(best, total / len(recorded))
+        return best * 1e6
+
+    masks = []
+    for state in recorded:
+        physics.set_state(state)
+        physics.forward()
+        masks.append(projector.masks(physics))
+    start = time.thread_time()
+    for m in masks:
+        vision.percept_from_masks(m, projector.width, projector.height)
+    from_masks = (time.thread_time() - start) / len(masks) * 1e6
+    space = states.shoot_avoid_space()
+
+    def loop(perceive: bool) -> float:
+        env.reset()
+        space.reset()
+        start = time.thread_time()
+        for action in actions:
+            timestep = env.step(action)
+            if perceive:
+                space.encode(projector.percept(env.physics))
+            if timestep.last():
+                env.reset()
+                space.reset()
+        return (time.thread_time() - start) / len(actions) * 1e6
+
+    result = {"labels_us": cost(projector.labels), "percept_us": cost(projector.percept)}
+    result["percept_from_masks_us"] = from_masks
+    result["env_step_us"] = min(loop(False) for _ in range(repeats))
+    result["loop_us"] = min(loop(True) for _ in range(repeats))
+    result["loop_steps_per_s"] = 1e6 / result["loop_us"]
+    env.close()
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Compare the projected path with the camera path, and time it."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--no-bench", action="store_true", help="skip the timing")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    result = compare(tuple(args.seeds), args.episodes, args.steps)
+    timing = {} if args.no_bench else benchmark()
+    if args.json:
+        out = {k: v for k, v in result.__dict__.items() if k != "confusion"}
+        out["confusion"] = [[a, b, n] for (a, b), n in result.confusion.items()]
+        print(json.dumps({**out, "timing": timing}, indent=2))
+        return
+    n = result.frames
+    shares = ", ".join(f"{k} {v / n:.2%}" for k, v in result.same.items())
+    print(f"{n} frames, same state: {shares}")
+    print("differing factor: " + ", ".join(f"{k} {v}" for k, v in result.differing.items()))
+    for (a, b), count in list(result.confusion.items())[:15]:
+        print(f"  {count:4d}  camera {a:32s} projected {b}")
+    print("IoU with segmentation: " + ", ".join(f"{k} {v:.4f}" for k, v in result.iou.items()))
+    for key, value in timing.items():
+        print(f"{key}: {value:.1f}")
+
+
+if __name__ == "__main__":
+    main()
