@@ -148,10 +148,10 @@ class Projector:
         self.height = int(settings.camera_height)
         self._camera = self._task.car.camera if camera is None else camera
         self._labels = np.zeros((self.height, self.width), np.uint8)
-        self._ranks = np.zeros_like(self._labels)
         self._scratch = np.zeros_like(self._labels)
         self._cut = np.zeros_like(self._labels)
-        self._rank_labels = np.zeros(256, np.uint8)  # rank 0 is the background
+        # One full plane per label: cv2.copyTo paints a label through a mask.
+        self._planes = [np.full_like(self._labels, k) for k in range(OCCLUDER + 1)]
         self._model = None
         self._drawn: list[str] = []
         self._compile(physics if physics is not None else env_or_task.physics)
@@ -380,31 +380,24 @@ class Projector:
                 outlines.append(hole)
                 labels.append(-1)
 
-        # Paint by rank: each outline's pixels take its rank in painting order where that is
-        # higher, so that the last one drawn wins; then the ranks become labels.
-        ranks = self._ranks
-        ranks.fill(0)
-        table = self._rank_labels
+        # Far to near, each outline's covered pixels take its label.
+        img = self._labels
+        img.fill(BACKGROUND)
         drawn = set()
         if outlines:
             polys = _row_polygons(outlines, self.height)
             scratch = self._scratch
-            rank = 0
             for i, label in enumerate(labels):
                 poly = polys[i]
                 if label < 0 or poly is None:
                     continue
-                rank += 1
-                _fill(scratch, poly, rank)
+                _fill(scratch, poly)
                 if i + 1 < len(labels) and labels[i + 1] < 0 and polys[i + 1] is not None:
                     # Through the cut one sees what was drawn behind it.
-                    cut = self._cut
-                    _fill(cut, polys[i + 1], 1)
-                    scratch[cut > 0] = 0
-                cv2.max(ranks, scratch, dst=ranks)
-                table[rank] = label
+                    _fill(self._cut, polys[i + 1])
+                    cv2.subtract(scratch, self._cut, dst=scratch)
+                cv2.copyTo(self._planes[label], scratch, img)
                 drawn.add(label)
-        img = cv2.LUT(ranks, table, dst=self._labels)
         drawn.discard(OCCLUDER)
         # A class drawn and then wholly hidden has an empty mask: vision says unseen.
         self._drawn = [CLASSES[label - 1] for label in sorted(drawn)]
@@ -594,17 +587,16 @@ class Projector:
         return outline, hole if len(hole) >= 3 else None
 
 
-def _fill(scratch: np.ndarray, poly: np.ndarray, value: int) -> None:
-    """Set ``scratch`` to ``value`` on the pixels whose centres a row polygon covers, and to 0
-    elsewhere.
+def _fill(scratch: np.ndarray, poly: np.ndarray) -> None:
+    """Set ``scratch`` to 1 on the pixels whose centres a row polygon covers, 0 elsewhere.
 
     Antialiased, ``cv2.fillPoly`` fills each row from ``ceil(left)`` to ``floor(right)``, the
     pixel-centre rule, at rows its vertices fix (:func:`_row_polygons`), and then blends its
-    outline in at less than full strength: only the filled pixels reach 255. Old values (ranks,
-    below 255) never do either.
+    outline in at less than full strength: only the filled pixels reach 255. Old values (0 or
+    1) do not either: blending onto 1 tops out near 245.
     """
     cv2.fillPoly(scratch, [poly], 255, cv2.LINE_AA, _SHIFT)
-    cv2.threshold(scratch, 254, value, cv2.THRESH_BINARY, dst=scratch)
+    cv2.threshold(scratch, 254, 1, cv2.THRESH_BINARY, dst=scratch)
 
 
 def _sphere_in_front(centre, radius: float, other, other_radius: float, cam_pos) -> bool:

@@ -125,7 +125,7 @@ def test_fill_colours_exactly_the_pixels_whose_centres_are_inside():
     for hull, poly in zip(hulls, _row_polygons(hulls, 64), strict=True):
         img = np.zeros((64, 64), np.uint8)
         if poly is not None:
-            _fill(img, poly, 1)
+            _fill(img, poly)
         truth = _inside_centres(hull, 64, 64)
         wrong += int(((img > 0) != truth).sum())
         total += int(truth.sum())
