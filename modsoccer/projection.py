@@ -135,14 +135,18 @@ class Projector:
         physics: The task's physics; taken from the environment when omitted.
         camera: An MJCF camera element or full camera name; the car's eye by default. The
             image size is the task's ``camera_width`` x ``camera_height``.
+        lines: Draw the carpet lines. Without them the percept's ``lines`` is always
+            ``None``; no state space reads them, and skipping them saves about a sixth of the
+            cost (lines are long, and often pass under the car, through the near plane).
 
     Raises:
         ValueError: A visible geom has a type the projector cannot draw.
 
     """
 
-    def __init__(self, env_or_task, physics=None, camera=None) -> None:
+    def __init__(self, env_or_task, physics=None, camera=None, lines: bool = True) -> None:
         self._task = getattr(env_or_task, "task", env_or_task)
+        self._with_lines = lines
         settings = self._task.settings
         self.width = int(settings.camera_width)
         self.height = int(settings.camera_height)
@@ -221,6 +225,8 @@ class Projector:
             if matid >= 0 and model.material(matid).name.split("/")[-1] == _ENCLOSURE_MATERIAL:
                 continue
             label = labels.get(g, OCCLUDER)
+            if label == LABELS["lines"] and not self._with_lines:
+                continue
             size = np.array(model.geom_size[g])
             if gtype == _SPHERE:
                 spheres.append((g, label, float(size[0])))

@@ -195,3 +195,12 @@ def test_same_discrete_states_as_the_camera_path():
         env.close()
     assert frames > 200
     assert agree / frames >= 0.97
+
+
+def test_lines_can_be_left_out(scene):
+    env, projector = scene
+    place(env, car=(1.0, -0.6, -0.3))  # the near touch line runs across the view
+    full = projector.percept(env.physics)
+    bare = Projector(env, lines=False).percept(env.physics)
+    assert full.lines is not None and bare.lines is None
+    assert full.goal is not None and bare.goal == full.goal
