@@ -42,8 +42,8 @@ class MacroStep:
         reward: Sum of the primitives' rewards.
         k: Number of primitives taken.
         scored: A goal was scored during the action.
-        collisions: Collisions during the action: primitives whose car-keeper contact follows
-            a primitive without (across action boundaries), as the task's reward counts them.
+        collisions: Collisions that began during the action (the task's ``collision_began``,
+            as its reward counts them).
         first_collision: Index (from 0) of the primitive where the first collision began, or
             ``None``.
         last: The episode ended (goal, ball out, or time limit).
@@ -88,7 +88,6 @@ class MacroEnv:
         self.timestep: dm_env.TimeStep | None = None
         self.state: int | None = None
         self.primitives = 0  # primitives this episode
-        self._in_contact = False
 
     def reset(self) -> int:
         """Start an episode; returns its first state."""
@@ -96,7 +95,6 @@ class MacroEnv:
         self.timestep = self.env.reset()
         self.state = self.space.encode(self.perceive(self.timestep))
         self.primitives = 0
-        self._in_contact = False
         return self.state
 
     def step(self, action: int) -> MacroStep:
@@ -113,12 +111,10 @@ class MacroEnv:
             reward += float(ts.reward)
             obs = ts.observation
             scored |= bool(obs["scored"])
-            contact = bool(obs["collided"])
-            if contact and not self._in_contact:
+            if self.env.task.collision_began:
                 collisions += 1
                 if first_collision is None:
                     first_collision = k - 1
-            self._in_contact = contact
             percept = self.perceive(ts)
             state = self.space.encode(percept)
             unchanged = unchanged + 1 if percept == previous else 0

@@ -83,9 +83,10 @@ class TaskSettings:
         steer_angle: Front-wheel steering angle of the turning primitives, radians (the rear
             wheels take the opposite angle).
         goal_reward: Reward for a goal (paper: 1).
-        collision_reward: Reward for a collision (paper: -0.3): a control step with car-keeper
-            contact that follows one without. A keeper that keeps pushing is one collision, not
-            one a step; the paper's "mean steps to collision" counts collisions the same way.
+        collision_reward: Reward for a collision (paper: -0.3): car-keeper contact that begins
+            after ``collision_gap`` seconds without contact. A keeper that keeps pushing, its
+            contact flickering as the bodies jostle, is one collision, not one a step.
+        collision_gap: Seconds without contact that separate two collisions.
         ball_damping: Damping of the ball's rotation, N m s/rad: rolling resistance, so that a
             kicked ball slows and stops on the carpet.
         start: Start-pose ranges.
@@ -101,6 +102,7 @@ class TaskSettings:
     steer_angle: float = 0.35
     goal_reward: float = 1.0
     collision_reward: float = -0.3
+    collision_gap: float = 1.0
     ball_damping: float = 1e-3
     render_camera: bool = True
     start: StartSettings = field(default_factory=StartSettings)
@@ -137,8 +139,8 @@ class SoccerTask(composer.Task):
         Everything but ``camera`` is privileged: for analysis and logging, not for learners.
 
     Reward:
-        ``goal_reward`` when ``scored``, plus ``collision_reward`` when ``collided`` begins (the
-        step before had no contact).
+        ``goal_reward`` when ``scored``, plus ``collision_reward`` when a collision begins
+        (``collision_began``: contact after ``collision_gap`` seconds without).
 
     Episode End:
         On a goal (discount 0), when the ball's centre leaves the field other than into the
@@ -177,7 +179,9 @@ class SoccerTask(composer.Task):
         self.keeper_sees_car = False
         self._scored = False
         self._collided = False
-        self._was_in_contact = False
+        self.collision_began = False
+        self._gap_steps = max(1, round(settings.collision_gap / settings.control_timestep))
+        self._since_contact = self._gap_steps
         self._ball_out = False
         self._build_observables()
 
@@ -291,7 +295,8 @@ class SoccerTask(composer.Task):
             car, ball = self._place_car(physics, random_state, s), None
         if self._keeper is not None:
             self._place_keeper(random_state, s, car, ball)
-        self._scored = self._collided = self._ball_out = self._was_in_contact = False
+        self._scored = self._collided = self._ball_out = self.collision_began = False
+        self._since_contact = self._gap_steps
         self.keeper_chasing = self.keeper_sees_car = False
 
     def set_start(self, start: StartSettings) -> None:
@@ -344,7 +349,7 @@ class SoccerTask(composer.Task):
         ctrl[self._drive_ids] = primitive.drive * s.forward_speed / 0.05  # wheel radius 0.05 m
         if self._keeper is not None:
             self._keeper_step(random_state)
-        self._was_in_contact = self._collided
+        self._since_contact = 0 if self._collided else self._since_contact + 1
         self._scored = self._collided = False
 
     def _keeper_step(self, random_state) -> None:
@@ -374,6 +379,9 @@ class SoccerTask(composer.Task):
                     abs(x) > FIELD_HALF_LENGTH + margin or abs(y) > FIELD_HALF_WIDTH + margin
                 )
 
+    def after_step(self, physics, random_state) -> None:  # noqa: D102
+        self.collision_began = self._collided and self._since_contact >= self._gap_steps
+
     # ----------------------------------------------------------------- poses
     def _car_pose(self) -> np.ndarray:
         q = self._data.qpos[self._car_qpos : self._car_qpos + 7]
@@ -392,8 +400,7 @@ class SoccerTask(composer.Task):
     # ----------------------------------------------------------------- outcome
     def get_reward(self, physics) -> float:  # noqa: D102
         s = self.settings
-        onset = self._collided and not self._was_in_contact
-        return float(s.goal_reward * self._scored + s.collision_reward * onset)
+        return float(s.goal_reward * self._scored + s.collision_reward * self.collision_began)
 
     def should_terminate_episode(self, physics) -> bool:  # noqa: D102
         return self._scored or self._ball_out

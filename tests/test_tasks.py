@@ -65,10 +65,13 @@ def test_keeper_driven_into_the_car_collides():
         rewards.append(ts.reward)
     assert any(collided)
     first = collided.index(True)
-    # A collision costs -0.3 when contact begins; holding contact is the same collision.
+    # A collision costs -0.3 when contact begins; contact within 1 s is the same collision.
     assert rewards[first] == pytest.approx(-0.3) and all(r == 0 for r in rewards[:first])
-    onsets = sum(c and not p for c, p in zip(collided, [False, *collided[:-1]], strict=True))
-    assert sum(rewards) == pytest.approx(-0.3 * onsets)
+    gap, since, collisions = 10, 10, 0
+    for c in collided:
+        collisions += c and since >= gap
+        since = 0 if c else since + 1
+    assert sum(rewards) == pytest.approx(-0.3 * collisions)
 
 
 def test_keeper_chases_with_probability_0_6_when_car_in_view():
