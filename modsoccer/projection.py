@@ -53,7 +53,11 @@ OCCLUDER = len(CLASSES) + 1
 LABELS: dict[str, int] = {name: i + 1 for i, name in enumerate(CLASSES)}
 """The label of each object class in :meth:`Projector.labels`."""
 
-_CIRCLE_POINTS = 24  # points on an outline circle: a 24-gon is within 1 % of the circle
+_CIRCLE_POINTS = 24  # points on a sphere's outline circle
+# The renderer's sphere is a 28 x 16 mesh inside the true sphere. Measured against MuJoCo's
+# segmentation, its outline holds 0.35 % more than a 24-gon on the true outline circle: the
+# 24-gon's radius is scaled to match, so that ball sizes do not lean to the smaller bin.
+_SPHERE_OUTLINE_SCALE = 1.00175
 _GROUND_HEIGHT = 0.005  # m: static geoms no higher than this are paint on the carpet
 _ENCLOSURE_MATERIAL = "wall"  # geoms around the field: behind everything, never drawn
 _VISIBLE_GROUPS = (0, 1, 2)  # the geom groups MuJoCo's default scene option draws
@@ -78,11 +82,12 @@ def _box_points(size: np.ndarray) -> np.ndarray:
     return signs * size
 
 
-def _cylinder_points(radius: float, half_height: float, every: int = 1) -> np.ndarray:
-    """Points on the two end circles of a cylinder along its own z axis (every ``every``-th
-    of the outline circle's points).
+def _cylinder_points(radius: float, half_height: float, slices: int) -> np.ndarray:
+    """The vertices of a cylinder along its own z axis as MuJoCo's renderer meshes it:
+    ``slices`` points on either end circle, the first on the x axis.
     """
-    ring = np.column_stack([radius * _COS[::every], radius * _SIN[::every]])
+    t = np.arange(slices) * (2 * math.pi / slices)
+    ring = np.column_stack([radius * np.cos(t), radius * np.sin(t)])
     return np.concatenate(
         [np.column_stack([ring, np.full(len(ring), z)]) for z in (-half_height, half_height)]
     )
@@ -235,7 +240,9 @@ class Projector:
                 local = _box_points(size)
             elif gtype == _CYLINDER:
                 # Occluders need less detail: a 12-gon is within 4 % of the circle.
-                local = _cylinder_points(size[0], size[1], 1 if label != OCCLUDER else 2)
+                # Occluders need less detail: half the renderer's slices.
+                slices = model.vis.quality.numslices // (1 if label != OCCLUDER else 2)
+                local = _cylinder_points(size[0], size[1], max(slices, 8))
             else:
                 raise ValueError(
                     f"geom {model.geom(g).name!r} has type {mujoco.mjtGeom(gtype).name}: "
@@ -519,7 +526,8 @@ class Projector:
         h = math.hypot(ax, az)  # e1 = axis x (0, 1, 0), normalised; never zero in view
         e1 = (-az / h, 0.0, ax / h)
         e2 = (ay * e1[2], az * e1[0] - ax * e1[2], -ay * e1[0])
-        shrink, rho = 1.0 - r2 / dist2, radius * math.sqrt(1.0 - r2 / dist2)
+        shrink = 1.0 - r2 / dist2
+        rho = _SPHERE_OUTLINE_SCALE * radius * math.sqrt(shrink)
         span = ((e1[0] * rho, e1[1] * rho, e1[2] * rho), (e2[0] * rho, e2[1] * rho, e2[2] * rho))
         ring = _CIRCLE @ span
         ring += (cx * shrink, cy * shrink, cz * shrink)
