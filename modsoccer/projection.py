@@ -93,6 +93,22 @@ def _cylinder_points(radius: float, half_height: float, slices: int) -> np.ndarr
     )
 
 
+def _solid_edges(gtype: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The edges of a solid's vertex set (as :func:`_box_points` and :func:`_cylinder_points`
+    order it): index pairs. A flat face (4 points in order) has its 4 sides.
+    """
+    if gtype == _BOX and count == 8:
+        pairs = [(i, i ^ bit) for i in range(8) for bit in (1, 2, 4) if i < i ^ bit]
+    elif gtype == _CYLINDER:
+        n = count // 2
+        pairs = [(k, (k + 1) % n) for k in range(n)]
+        pairs += [(n + k, n + (k + 1) % n) for k in range(n)] + [(k, n + k) for k in range(n)]
+    else:
+        pairs = [(k, (k + 1) % count) for k in range(count)]
+    a, b = np.array(pairs, np.intp).T
+    return a, b
+
+
 def _face_planes(gtype: int, pos: np.ndarray, rot: np.ndarray, size: np.ndarray) -> list:
     """The planes of a solid's flat faces, ``(normal, offset)`` with ``normal . p = offset``,
     outward: a box's six faces, a cylinder's two caps.
@@ -286,6 +302,7 @@ class Projector:
         counts = np.array([n for *_, n in items], np.intp)
         self._starts = np.cumsum(counts) - counts
         self._slices = [(int(s), int(s + n)) for s, n in zip(self._starts, counts, strict=True)]
+        self._edges = [_solid_edges(it[2], it[4]) for it in items]
         self._label = [it[1] for it in items]
         self._ground = [bool(it[3]) for it in items]
         self._spheres = spheres
@@ -383,7 +400,7 @@ class Projector:
                     if outline is None:
                         continue
                 else:
-                    found = self._clipped_outline(clip[s:e])
+                    found = self._clipped_outline(clip[s:e], self._edges[index])
                     if found is None:
                         continue
                     outline, hole = found
@@ -571,34 +588,35 @@ class Projector:
         uv = np.array([(u / d, v / d) for u, v, d in kept], np.float32).reshape(-1, 1, 2)
         return cv2.convexHull(uv)
 
-    def _clipped_outline(self, clip: np.ndarray):
+    def _clipped_outline(self, clip: np.ndarray, edges: tuple[np.ndarray, np.ndarray]):
         """Outline of a convex solid cut by the near plane, and the cut.
 
-        The part in front is the hull of its points in front and of the points where the
-        segments joining a point in front to a point behind cross the plane; those crossings
-        span the cut. Homogeneous pixel coordinates interpolate linearly along a segment.
+        The part in front is the hull of its vertices in front and of the points where its
+        edges cross the plane; those crossings span the cut. Homogeneous pixel coordinates
+        interpolate linearly along an edge.
 
         Args:
-            clip: The solid's points as rows of the clip columns.
+            clip: The solid's vertices as rows of the clip columns.
+            edges: The solid's edges, as two arrays of vertex indices.
 
         Returns:
             ``(outline, cut)``, ``cut`` ``None`` when it is degenerate; ``None`` when no
-            point is in front.
+            vertex is in front.
         """
         behind = clip[:, 8] > 0
-        front, back = clip[~behind, :3], clip[behind, :3]
-        if front.size == 0:
+        if behind.all():
             return None
+        a, b = edges
+        crosses = behind[a] != behind[b]
+        pa, pb = clip[a[crosses], :3], clip[b[crosses], :3]
         near = self._near
-        df = (front[:, 2] - near)[:, None]
-        db = (back[:, 2] - near)[None, :]
-        t = (df / (df - db))[..., None]  # (F, B, 1), in [0, 1]
-        cut = front[:, None, :2] + t * (back[None, :, :2] - front[:, None, :2])
-        cut_uv = (cut.reshape(-1, 2) / near).astype(np.float32).reshape(-1, 1, 2)
-        front_uv = (front[:, :2] / front[:, 2:3]).astype(np.float32).reshape(-1, 1, 2)
+        t = (pa[:, 2:3] - near) / (pa[:, 2:3] - pb[:, 2:3])
+        cut_uv = ((pa[:, :2] + t * (pb[:, :2] - pa[:, :2])) / near).astype(np.float32)
+        front = clip[~behind, :3]
+        front_uv = (front[:, :2] / front[:, 2:3]).astype(np.float32)
         outline = cv2.convexHull(np.concatenate([front_uv, cut_uv]))
-        hole = cv2.convexHull(cut_uv)
-        return outline, hole if len(hole) >= 3 else None
+        hole = cv2.convexHull(cut_uv) if len(cut_uv) >= 3 else None
+        return outline, hole if hole is not None and len(hole) >= 3 else None
 
 
 def _fill(scratch: np.ndarray, poly: np.ndarray) -> None:
@@ -777,7 +795,9 @@ def compare(
     )
 
 
-def benchmark(steps: int = 500, seed: int = 0, repeats: int = 3) -> dict[str, float]:
+def benchmark(
+    steps: int = 500, seed: int = 0, repeats: int = 3, lines: bool = True
+) -> dict[str, float]:
     """Per-call cost of the projected path, and the camera-free loop's throughput.
 
     Costs are best-of-``repeats`` means over the states of a random rollout, in microseconds
@@ -790,7 +810,7 @@ def benchmark(steps: int = 500, seed: int = 0, repeats: int = 3) -> dict[str, fl
     from modsoccer import states
 
     env = modsoccer.load("shoot_avoid", seed=seed, render_camera=False)
-    projector = Projector(env)
+    projector = Projector(env, lines=lines)
     rng = np.random.default_rng(seed)
     actions = rng.integers(7, size=steps).tolist()
     env.reset()  # compiles the physics
@@ -857,10 +877,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--no-bench", action="store_true", help="skip the timing")
+    parser.add_argument("--no-lines", action="store_true", help="time without the lines")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     result = compare(tuple(args.seeds), args.episodes, args.steps)
-    timing = {} if args.no_bench else benchmark()
+    timing = {} if args.no_bench else benchmark(lines=not args.no_lines)
     if args.json:
         out = {k: v for k, v in result.__dict__.items() if k != "confusion"}
         out["confusion"] = [[a, b, n] for (a, b), n in result.confusion.items()]
