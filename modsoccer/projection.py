@@ -13,23 +13,25 @@ How it matches MuJoCo's renderer:
   ``f = (H / 2) / tan(fovy / 2)`` and the principal point is the image centre. Poses are read
   from the ``mjData`` fields the renderer reads (``cam_xpos``, ``cam_xmat``, ``xpos``,
   ``xmat``), so both paths see the same instant.
-* A convex solid projects to the convex hull of its projected outline points: box corners,
-  the two end circles of a cylinder, and for a sphere the circle where the sight lines touch
-  it, whose image is an exact ellipse.
+* A convex solid projects to the convex hull of its projected vertices: box corners, the
+  vertices of a cylinder meshed as the renderer meshes it, and for a sphere the circle where
+  the sight lines touch it (its image is an ellipse).
 * The near plane (``znear`` times the model's extent, 7.8 cm here) clips: a solid that
-  reaches behind it is cut in camera space before projecting (carpet lines that pass under
+  reaches behind it is cut along its edges before projecting (carpet lines that pass under
   the car), and since the renderer draws no back faces, one sees through the cut (a ball or
   keeper touching the car shows as a ring or a sliver, as on the camera).
 * OpenGL colours the pixels whose centres lie inside a polygon. OpenCV's polygon fill also
-  colours every pixel an edge touches, which would fatten a blob by up to a pixel all round
-  and move the goal's edge columns, whose heights tell its orientation. So each polygon's
-  covered pixel centres are computed exactly, row by row, and traced as a staircase that
-  ``cv2.fillPoly`` fills exactly (:func:`_staircases`).
+  colours the pixels its outline touches, which would fatten a blob by up to a pixel all
+  round and move the goal's edge columns, whose heights tell its orientation. Here each
+  polygon is redrawn with its vertices on pixel rows (:func:`_row_polygons`) and filled
+  antialiased, where only the pixels with covered centres reach full strength (:func:`_fill`).
 * Draw order: carpet lines lie on the ground below everything and are drawn first; then the
-  rest by decreasing distance from the camera to their nearest point; a sphere and an upright
-  cylinder (ball and keeper) are ordered exactly by the vertical plane between them. The
-  walls are not drawn: they enclose the field, so from inside they hide nothing, and vision
-  ignores their grey.
+  rest by decreasing distance from the camera to their nearest point. A sphere and an upright
+  cylinder (ball and keeper) are ordered by the vertical plane between them, the solids of
+  one body (the keeper's wheels) by a plane fixed in the body. The walls are not drawn: they
+  enclose the field, so from inside they hide nothing, and vision ignores their grey.
+
+Run ``python -m modsoccer.projection`` to compare the two paths and time this one.
 """
 
 from __future__ import annotations
@@ -195,14 +197,12 @@ class Projector:
         f = (self.height / 2) / math.tan(fovy / 2)
         tx, ty = (self.width / 2) / f, (self.height / 2) / f
         self._near = float(model.vis.map.znear * model.stat.extent)
-        self._f, self._tan_x, self._tan_y = f, tx, ty
+        self._tan_x, self._tan_y = tx, ty
         # OpenCV puts pixel centres on integers, OpenGL on half-integers.
-        self._centre = np.array([self.width / 2 - 0.5, self.height / 2 - 0.5])
-        self._scale = np.array([f, -f])
+        cx, cy = self.width / 2 - 0.5, self.height / 2 - 0.5
         # Camera frame (x right, y up, looking down -z) -> clip columns: homogeneous pixel
         # coordinates (u * depth, v * depth, depth), the margins inside the four side planes of
         # the view, and the margins beyond and before the near plane.
-        cx, cy = self._centre
         self._basis = np.array(
             [
                 [f, 0, 0, 1, -1, 0, 0, 0, 0],
@@ -255,7 +255,6 @@ class Projector:
             if gtype == _BOX:
                 local = _box_points(size)
             elif gtype == _CYLINDER:
-                # Occluders need less detail: a 12-gon is within 4 % of the circle.
                 # Occluders need less detail: half the renderer's slices.
                 slices = model.vis.quality.numslices // (1 if label != OCCLUDER else 2)
                 local = _cylinder_points(size[0], size[1], max(slices, 8))
@@ -349,6 +348,7 @@ class Projector:
         return vision.percept_from_masks(self.masks(physics), self.width, self.height)
 
     def _draw(self, physics) -> np.ndarray:
+        """Rasterise the label image into the projector's buffer (overwritten next call)."""
         if physics.model.ptr is not self._model:
             self._compile(physics)
         data = physics.data.ptr
@@ -481,11 +481,11 @@ class Projector:
             d = math.dist(cam_pos, centre) - radius
             # Nearest-point distances can misorder a ball and the keeper seen side by side;
             # the vertical plane halfway across the gap between them cannot.
-            for dist, i in keys[: len(keys)]:
+            for key, i in keys:
                 if i in self._upright:
                     other = data.geom_xpos[self._solid[i][0]].tolist()
                     front = _sphere_in_front(centre, radius, other, self._solid[i][2][0], cam_pos)
-                    d = min(d, dist - 1e-9) if front else max(d, dist + 1e-9)
+                    d = min(d, key - 1e-9) if front else max(d, key + 1e-9)
             keys.append((d, -1 - k))
         keys.sort(reverse=True)
         return first + [i for _, i in keys]
@@ -525,7 +525,7 @@ class Projector:
 
     def _sphere_outline(self, centre, cam_pos, cam_mat, radius: float):
         """The image of a sphere: the projection of the circle where sight lines touch it,
-        an exact ellipse.
+        an ellipse (here a 24-gon on it).
 
         Returns:
             ``(outline, hole)``, where ``hole`` is the near plane's cut through the sphere or
