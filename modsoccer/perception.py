@@ -49,5 +49,6 @@ def open_env(task: str, seed: int | None, perception: str = "camera", **options)
         return env, lambda timestep: vision.extract(timestep.observation["camera"])
     from modsoccer.projection import Projector
 
-    projector = Projector(env)
+    # No state reads the carpet lines; leaving them out saves a fifth of the projection.
+    projector = Projector(env, lines=False)
     return env, lambda timestep: projector.percept(env.physics)

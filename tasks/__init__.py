@@ -10,9 +10,9 @@ from modsoccer import _gl
 _gl.require_backend()
 
 import dm_env  # noqa: E402
-from dm_control import composer  # noqa: E402
 
 from modsoccer.errors import UsageError  # noqa: E402
+from modsoccer.tasks.environment import SoccerEnvironment  # noqa: E402
 from modsoccer.tasks.keeper import KeeperSettings  # noqa: E402
 from modsoccer.tasks.soccer import SoccerTask, StartSettings, TaskSettings  # noqa: E402
 
@@ -57,7 +57,7 @@ def settings_from_options(**options) -> TaskSettings:
 def load(task: str, seed: int | None = None, **options) -> dm_env.Environment:
     """A ready environment: see :func:`modsoccer.load`."""
     settings = options.pop("settings", None) or settings_from_options(**options)
-    return composer.Environment(
+    return SoccerEnvironment(
         build(task, settings),
         time_limit=settings.time_limit,
         random_state=seed,

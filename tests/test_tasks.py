@@ -198,3 +198,27 @@ def test_ball_starts_in_front_of_the_car_inside_the_field():
 def test_unknown_option_is_refused():
     with pytest.raises(modsoccer.UsageError, match="unknown task option"):
         modsoccer.load("shoot", camera_widht=10)
+
+
+def test_lean_environment_matches_composer_bit_for_bit():
+    from dm_control import composer
+
+    from modsoccer.tasks import build, settings_from_options
+
+    def trajectory(env_class):
+        settings = settings_from_options()
+        env = env_class(build("shoot_avoid", settings), time_limit=settings.time_limit,
+                        random_state=11, strip_singleton_obs_buffer_dim=True,
+                        recompile_mjcf_every_episode=False)
+        rng = np.random.default_rng(0)
+        out = [env.reset().observation]
+        for _ in range(60):
+            out.append(env.step(int(rng.integers(7))).observation)
+        return env, out
+
+    lean_env, lean = trajectory(modsoccer.tasks.environment.SoccerEnvironment)
+    _, plain = trajectory(composer.Environment)
+    assert lean_env._lean  # the fast path was taken
+    for a, b in zip(lean, plain, strict=True):
+        for key in a:
+            assert a[key].tobytes() == b[key].tobytes(), key
