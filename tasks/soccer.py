@@ -83,10 +83,12 @@ class TaskSettings:
         steer_angle: Front-wheel steering angle of the turning primitives, radians (the rear
             wheels take the opposite angle).
         goal_reward: Reward for a goal (paper: 1).
-        collision_reward: Reward for a collision (paper: -0.3): car-keeper contact that begins
-            after ``collision_gap`` seconds without contact. A keeper that keeps pushing, its
-            contact flickering as the bodies jostle, is one collision, not one a step.
-        collision_gap: Seconds without contact that separate two collisions.
+        collision_reward: Reward for a collision (paper: -0.3). A collision is car-keeper
+            contact at least ``collision_gap`` seconds after the last collision: contact that
+            flickers as the bodies jostle is one collision, not one a step, and contact held
+            on (a keeper pinning the car) is a new collision every ``collision_gap`` seconds,
+            so that staying in contact is never a way to avoid collisions.
+        collision_gap: Seconds between two collisions, at least.
         ball_damping: Damping of the ball's rotation, N m s/rad: rolling resistance, so that a
             kicked ball slows and stops on the carpet.
         start: Start-pose ranges.
@@ -140,7 +142,7 @@ class SoccerTask(composer.Task):
 
     Reward:
         ``goal_reward`` when ``scored``, plus ``collision_reward`` when a collision begins
-        (``collision_began``: contact after ``collision_gap`` seconds without).
+        (``collision_began``: contact ``collision_gap`` seconds or more after the last one).
 
     Episode End:
         On a goal (discount 0), when the ball's centre leaves the field other than into the
@@ -181,7 +183,7 @@ class SoccerTask(composer.Task):
         self._collided = False
         self.collision_began = False
         self._gap_steps = max(1, round(settings.collision_gap / settings.control_timestep))
-        self._since_contact = self._gap_steps
+        self._since_collision = self._gap_steps
         self._ball_out = False
         self._build_observables()
 
@@ -296,7 +298,7 @@ class SoccerTask(composer.Task):
         if self._keeper is not None:
             self._place_keeper(random_state, s, car, ball)
         self._scored = self._collided = self._ball_out = self.collision_began = False
-        self._since_contact = self._gap_steps
+        self._since_collision = self._gap_steps
         self.keeper_chasing = self.keeper_sees_car = False
 
     def set_start(self, start: StartSettings) -> None:
@@ -349,7 +351,7 @@ class SoccerTask(composer.Task):
         ctrl[self._drive_ids] = primitive.drive * s.forward_speed / 0.05  # wheel radius 0.05 m
         if self._keeper is not None:
             self._keeper_step(random_state)
-        self._since_contact = 0 if self._collided else self._since_contact + 1
+        self._since_collision += 1
         self._scored = self._collided = False
 
     def _keeper_step(self, random_state) -> None:
@@ -380,7 +382,9 @@ class SoccerTask(composer.Task):
                 )
 
     def after_step(self, physics, random_state) -> None:  # noqa: D102
-        self.collision_began = self._collided and self._since_contact >= self._gap_steps
+        self.collision_began = self._collided and self._since_collision >= self._gap_steps
+        if self.collision_began:
+            self._since_collision = 0
 
     # ----------------------------------------------------------------- poses
     def _car_pose(self) -> np.ndarray:

@@ -65,13 +65,16 @@ def test_keeper_driven_into_the_car_collides():
         rewards.append(ts.reward)
     assert any(collided)
     first = collided.index(True)
-    # A collision costs -0.3 when contact begins; contact within 1 s is the same collision.
+    # A collision costs -0.3 when contact begins, and again each 1 s that contact goes on.
     assert rewards[first] == pytest.approx(-0.3) and all(r == 0 for r in rewards[:first])
     gap, since, collisions = 10, 10, 0
     for c in collided:
-        collisions += c and since >= gap
-        since = 0 if c else since + 1
+        since += 1
+        if c and since >= gap:
+            collisions, since = collisions + 1, 0
     assert sum(rewards) == pytest.approx(-0.3 * collisions)
+    held = collided[first:].count(True)
+    assert collisions >= held // gap  # held contact keeps costing
 
 
 def test_keeper_chases_with_probability_0_6_when_car_in_view():
