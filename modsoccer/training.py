@@ -118,10 +118,46 @@ class TrainSettings:
         return out
 
 
-def greedy_policy(q: QTable, seed: int = 0):
-    """The greedy policy of ``q``, ties broken by a seeded generator."""
-    rng = np.random.default_rng(seed)
-    return lambda s: q.greedy(s, rng)
+class GreedyPolicy:
+    """The greedy policy of a Q table that does not repeat an action that changed nothing.
+
+    A macro-action that ends in the state it started in (its primitive hit the cap or the
+    stall check: the car pushes against a wall, or stopped) would end there again if repeated,
+    deterministically, for ever. So while the state stays the same, the actions that left it
+    unchanged are set aside and the best remaining one is taken; a new state forgets them.
+    Ties are broken by a seeded generator.
+
+    Args:
+        q: The action values.
+        seed: Seeds the tie-breaking.
+    """
+
+    def __init__(self, q: QTable, seed: int = 0) -> None:
+        self.q = q
+        self.rng = np.random.default_rng(seed)
+        self._state: int | None = None
+        self._action: int | None = None
+        self._tried: list[int] = []
+
+    def __call__(self, s: int) -> int:
+        """The action for state ``s``."""
+        if s == self._state:
+            self._tried.append(self._action)
+            if len(self._tried) >= self.q.n_actions:
+                self._tried = []
+        else:
+            self._tried = []
+        row = self.q.values[s].copy()
+        row[self._tried] = -np.inf
+        best = np.flatnonzero(row == row.max())
+        action = int(best[0] if len(best) == 1 else self.rng.choice(best))
+        self._state, self._action = s, action
+        return action
+
+
+def greedy_policy(q: QTable, seed: int = 0) -> GreedyPolicy:
+    """The greedy policy of ``q`` (see :class:`GreedyPolicy`)."""
+    return GreedyPolicy(q, seed)
 
 
 class Trainer:

@@ -146,3 +146,16 @@ def test_evaluate_prints_success_pct_json(tmp_path, capsys):
 def test_evaluate_refuses_a_folder_that_is_no_run(tmp_path, capsys):
     assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2"]) == 2
     assert "is not a training run" in capsys.readouterr().err
+
+
+def test_greedy_policy_sets_aside_an_action_that_changed_nothing():
+    from modsoccer.learning.qtable import QTable
+    from modsoccer.training import greedy_policy
+
+    q = QTable.from_values(np.array([[0.1, 0.5, 0.3], [0.9, 0.0, 0.0]]))
+    policy = greedy_policy(q)
+    assert policy(0) == 1  # the best action
+    assert policy(0) == 2  # state unchanged: 1 changed nothing, take the next best
+    assert policy(0) == 0
+    assert policy(1) == 0  # a new state forgets what was set aside
+    assert policy(0) == 1
