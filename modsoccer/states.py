@@ -60,7 +60,10 @@ class StateSettings:
         size_margin: Hysteresis of the size bins, relative to the edge (0.15: a ball that is
             "large" from 6 % of the image stays large down to 5.1 %).
         orientation_margin: Hysteresis of the goal's orientation, in natural-log units of the
-            edge-height ratio (0.1: about 10 % in the ratio).
+            edge-height ratio (0.3: about 35 % in the ratio). The edge heights flicker by a
+            pixel or two when the ball hides a post; with 0.1 the greedy shooter still cycled
+            between two orientation states (69-75 % success, seed 0, 400,000 primitives),
+            with 0.3 it scores 87 % (500,000 primitives, camera and projected alike).
         lost_default: The lost side, ``"left"`` or ``"right"``, of an object not yet seen in
             the episode. Left: a search turns left first, the order of :data:`modsoccer.ACTIONS`,
             and any fixed side is as good as the other for a learner.
@@ -74,7 +77,7 @@ class StateSettings:
     orientation_ratio: float = 1.4
     position_margin: float = 0.04
     size_margin: float = 0.15
-    orientation_margin: float = 0.1
+    orientation_margin: float = 0.3
     lost_default: str = "left"
 
     def __post_init__(self) -> None:

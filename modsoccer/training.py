@@ -84,7 +84,10 @@ class TrainSettings:
         discount_mode: ``per_action`` (gamma per macro-action, as in the paper) or
             ``per_primitive`` (gamma ** k).
         epsilon_start: Exploration rate at the start (epsilon-greedy).
-        epsilon_end: Exploration rate after ``epsilon_decay_steps`` primitives.
+        epsilon_end: Exploration rate after ``epsilon_decay_steps`` primitives. 0: the last
+            part of the run follows its own greedy policy, so that the values of the states it
+            cycles through (which random actions used to break) are learned and unlearned:
+            with 0.05 the greedy shooter scored 65-75 % while its training episodes scored 85.
         epsilon_decay_steps: Primitives over which epsilon decays linearly.
         episode_seconds: Episode time limit, seconds; ``None``: the module's own.
         checkpoint_every: Primitives between checkpoints.
@@ -95,15 +98,15 @@ class TrainSettings:
     """
 
     module: str = "shoot"
-    steps: int = 400_000
+    steps: int = 500_000
     perception: str = "projected"
     alpha: float = 0.25
     alpha_min: float = 0.02
     alpha_visits: float = 50.0
     discount_mode: str = "per_action"
     epsilon_start: float = 0.3
-    epsilon_end: float = 0.05
-    epsilon_decay_steps: int = 300_000
+    epsilon_end: float = 0.0
+    epsilon_decay_steps: int = 400_000
     episode_seconds: float | None = None
     checkpoint_every: int = 50_000
     eval_every: int = 50_000

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import pytest
 
@@ -235,6 +236,7 @@ def test_orientation_holds_within_its_margin():
             "/"
         )[-1]
 
+    m = S.orientation_margin
     assert orientation(10 * r * 1.02, 10) == "right-facing"
-    assert orientation(10 * r * 0.95, 10) == "right-facing"  # log margin 0.1 is ~10 %
-    assert orientation(10 * r * 0.8, 10) == "front"
+    assert orientation(10 * r * math.exp(-m / 2), 10) == "right-facing"  # within the margin
+    assert orientation(10 * r * math.exp(-1.5 * m), 10) == "front"
