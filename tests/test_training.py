@@ -35,6 +35,27 @@ def train(out, steps: int, seed: int = 3, resume: bool = False) -> Trainer:
     return trainer
 
 
+def resume(out, seed: int) -> int:
+    """``modsoccer train --resume`` of the shoot run in ``out``; returns the exit code."""
+    return main(
+        [
+            "train",
+            "--module",
+            "shoot",
+            "--seed",
+            str(seed),
+            "--steps",
+            "800",
+            "--out",
+            str(out),
+            "--perception",
+            PERCEPTION,
+            "--resume",
+            "--no-progress",
+        ]
+    )
+
+
 def test_same_seed_same_q_table(tmp_path):
     a = train(tmp_path / "a", 1200)
     b = train(tmp_path / "b", 1200)
@@ -73,46 +94,14 @@ def test_corrupt_checkpoint_is_refused_in_one_line(tmp_path, capsys):
     data = bytearray(path.read_bytes())
     data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)
     path.write_bytes(bytes(data))
-    code = main(
-        [
-            "train",
-            "--module",
-            "shoot",
-            "--seed",
-            "3",
-            "--steps",
-            "800",
-            "--out",
-            str(tmp_path / "r"),
-            "--perception",
-            PERCEPTION,
-            "--resume",
-            "--no-progress",
-        ]
-    )
+    code = resume(tmp_path / "r", seed=3)
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1
 
 
 def test_mismatched_checkpoint_is_refused(tmp_path, capsys):
     train(tmp_path / "r", 400)
-    code = main(
-        [
-            "train",
-            "--module",
-            "shoot",
-            "--seed",
-            "4",
-            "--steps",
-            "800",
-            "--out",
-            str(tmp_path / "r"),
-            "--perception",
-            PERCEPTION,
-            "--resume",
-            "--no-progress",
-        ]
-    )
+    code = resume(tmp_path / "r", seed=4)
     err = capsys.readouterr().err
     assert code == 2 and "seed" in err
 
