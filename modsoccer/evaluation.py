@@ -117,7 +117,11 @@ def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int)
 
 
 def evaluate_run(
-    run_dir: str, episodes: int, perception: str | None = None, seed: int = 12345
+    run_dir: str,
+    episodes: int,
+    perception: str | None = None,
+    seed: int = 12345,
+    which: str = "last",
 ) -> dict:
     """Greedy evaluation of a training run's Q table on its module's task."""
     from modsoccer.errors import UsageError
@@ -127,7 +131,7 @@ def evaluate_run(
 
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
-    settings, q, run = load_run(run_dir)
+    settings, q, run = load_run(run_dir, which)
     perception = check_perception(perception or settings.perception)
     spec = MODULES[settings.module]
     seconds = settings.episode_seconds or spec.episode_seconds
@@ -137,6 +141,7 @@ def evaluate_run(
     return {
         "module": settings.module,
         "run": str(run_dir),
+        "which": which,
         "perception": perception,
         "seed": seed,
         "train_steps": run["steps"],
@@ -185,6 +190,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
     p.add_argument("--perception", default=None, help="projected or camera (default: as trained)")
     p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes")
+    p.add_argument(
+        "--which",
+        default="last",
+        choices=("last", "best"),
+        help="the run's final Q table, or that of its best curve evaluation",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run)
 
@@ -202,7 +213,7 @@ def run(args) -> int:
             args.module, args.episodes, args.perception or "projected", args.seed
         )
     elif args.run_dir:
-        result = evaluate_run(args.run_dir, args.episodes, args.perception, args.seed)
+        result = evaluate_run(args.run_dir, args.episodes, args.perception, args.seed, args.which)
     else:
         raise UsageError("give --run DIR, or --baseline random --module NAME")
     print(json.dumps(result) if args.json else " ".join(f"{k}={v}" for k, v in result.items()))

@@ -28,6 +28,7 @@ from modsoccer.macro import MacroEnv, MacroSettings
 from modsoccer.modules import MODULES, ModuleSpec, make_space, space_spec
 
 CHECKPOINT = "checkpoint.npz"
+BEST = "best.npz"  # the Q table of the best curve evaluation so far
 RUN_JSON = "run.json"
 CURVE_CSV = "curve.csv"
 CURVE_PNG = "curve.png"
@@ -206,6 +207,7 @@ class Trainer:
         self.recent: list[bool] = []  # outcomes of the last RECENT training episodes
         self.curve: list[list[float]] = []
         self.wall = 0.0
+        self.best_score = -np.inf
         self._eval_env = None
         self._apply_stage()
 
@@ -331,6 +333,29 @@ class Trainer:
                 100.0 * float(np.mean(self.recent)) if self.recent else np.nan,
             ]
         )
+        score = self._score(m)
+        if score > self.best_score:
+            self.best_score = score
+            self._save_best()
+
+    def _score(self, metrics: dict) -> float:
+        """What "best" means for this module: success of shooting, or steps per collision."""
+        if self.spec.success_event is not None:
+            return float(metrics["success_pct"])
+        return float(metrics["mean_steps_to_collision"])
+
+    def _save_best(self) -> None:
+        """Keep the Q table of the best curve evaluation (model selection on its own seeds)."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        meta = self._meta()
+        save_checkpoint(
+            self.out / BEST,
+            self.q.to_arrays(),
+            spec=meta["spec"],
+            settings={**meta["settings"], "module": self.settings.module},
+            seed=self.seed,
+            steps=self.steps,
+        )
 
     def curve_row(self, i: int) -> dict:
         """One curve point as a dict (NaN, for "never scored", as ``None``)."""
@@ -364,6 +389,7 @@ class Trainer:
         arrays["trainer/recent"] = np.array(self.recent, bool)
         arrays["trainer/curve"] = np.array(self.curve, float).reshape(-1, len(CURVE_COLUMNS))
         arrays["trainer/wall"] = np.array([self.wall])
+        arrays["trainer/best"] = np.array([self.best_score])
         meta = self._meta()
         save_checkpoint(
             self.out / CHECKPOINT,
@@ -431,6 +457,7 @@ class Trainer:
         self.recent = [bool(v) for v in a["trainer/recent"]]
         self.curve = [list(map(float, row)) for row in a["trainer/curve"]]
         self.wall = float(a["trainer/wall"][0])
+        self.best_score = float(a["trainer/best"][0])
         self._apply_stage()
 
 
@@ -466,8 +493,8 @@ def plot_curve(curve: list[list[float]], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def load_run(run_dir: str | Path) -> tuple[TrainSettings, QTable, dict]:
-    """The settings, Q table and run.json of a training run folder."""
+def load_run(run_dir: str | Path, which: str = "last") -> tuple[TrainSettings, QTable, dict]:
+    """The settings, Q table (``last`` or ``best``) and run.json of a training run folder."""
     from modsoccer.macro import MacroSettings as _Macro
 
     run_dir = Path(run_dir)
@@ -484,7 +511,12 @@ def load_run(run_dir: str | Path) -> tuple[TrainSettings, QTable, dict]:
         settings = TrainSettings(**raw)
     except (ValueError, KeyError, TypeError) as error:
         raise UsageError(f"{run_json} is damaged: {error}") from None
-    checkpoint = load_checkpoint(ckpt, expect={"seed": run["seed"]})
+    if which not in ("last", "best"):
+        raise UsageError(f"--which must be last or best, got {which!r}")
+    path = ckpt if which == "last" else run_dir / BEST
+    if not path.is_file():
+        raise UsageError(f"{run_dir} holds no {path.name}")
+    checkpoint = load_checkpoint(path, expect={"seed": run["seed"]})
     return settings, QTable.from_arrays(checkpoint.arrays), run
 
 

@@ -81,7 +81,7 @@ def test_resumed_run_ends_with_the_uninterrupted_q_table(tmp_path):
 def test_run_folder_holds_checkpoint_curve_and_metadata(tmp_path):
     train(tmp_path / "r", 600)
     names = sorted(p.name for p in (tmp_path / "r").iterdir())
-    assert names == ["checkpoint.npz", "curve.csv", "curve.png", "run.json"]
+    assert names == ["best.npz", "checkpoint.npz", "curve.csv", "curve.png", "run.json"]
     run = json.loads((tmp_path / "r" / "run.json").read_text())
     assert run["done"] and run["steps"] >= 600
     s, q, _ = load_run(tmp_path / "r")
@@ -148,3 +148,23 @@ def test_greedy_policy_sets_aside_an_action_that_changed_nothing():
     assert policy(0) == 0
     assert policy(1) == 0  # a new state forgets what was set aside
     assert policy(0) == 1
+
+
+def test_evaluate_the_best_q_table(tmp_path, capsys):
+    train(tmp_path / "r", 400)
+    assert (
+        main(
+            [
+                "evaluate",
+                "--run",
+                str(tmp_path / "r"),
+                "--episodes",
+                "1",
+                "--which",
+                "best",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    assert json.loads(capsys.readouterr().out)["which"] == "best"
