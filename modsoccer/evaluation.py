@@ -144,7 +144,7 @@ def evaluate_run(
         "which": which,
         "perception": perception,
         "seed": seed,
-        "train_steps": run["steps"],
+        "train_steps": run["q_steps"],
         **metrics,
     }
 

@@ -517,7 +517,8 @@ def load_run(run_dir: str | Path, which: str = "last") -> tuple[TrainSettings, Q
     if not path.is_file():
         raise UsageError(f"{run_dir} holds no {path.name}")
     checkpoint = load_checkpoint(path, expect={"seed": run["seed"]})
-    return settings, QTable.from_arrays(checkpoint.arrays), run
+    # The primitives trained when this Q table was saved (the best one may predate the end).
+    return settings, QTable.from_arrays(checkpoint.arrays), {**run, "q_steps": checkpoint.steps}
 
 
 def add_parser(subparsers) -> None:
