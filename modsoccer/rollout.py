@@ -84,7 +84,7 @@ def rollout(settings: RolloutSettings) -> dict:
             obs = timestep.observation
             summary["steps"] += 1
             summary["goals"] += int(obs["scored"])
-            summary["collisions"] += int(obs["collided"])
+            summary["collisions"] += int(env.task.collision_began)  # as the reward counts
             summary["return"] += float(timestep.reward)
             if overview is not None:
                 frame = obs["camera"]
