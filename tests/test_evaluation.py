@@ -1,0 +1,62 @@
+"""Evaluation metrics and steps(i, s) on a hand-made chain whose answers are known."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from modsoccer.evaluation import EpisodeResult, run_episode, steps_to_goal, summarise
+
+
+class Chain:
+    """States 0 -> 1 -> 2 -> goal, each action taking 2, 3 and 4 primitives."""
+
+    K = (2, 3, 4)
+
+    def reset(self) -> int:
+        self.s = 0
+        return 0
+
+    def step(self, action: int):
+        k = self.K[self.s]
+        self.s += 1
+        done = self.s == 3
+        return SimpleNamespace(
+            state=min(self.s, 2),
+            k=k,
+            scored=done,
+            collisions=0,
+            first_collision=None,
+            reward=float(done),
+            last=done,
+            discount=0.0 if done else 1.0,
+        )
+
+
+def test_steps_to_goal_are_the_primitives_left_from_each_state():
+    steps = steps_to_goal(Chain(), lambda s: 0, episodes=3, n_states=4)
+    assert steps[:3].tolist() == [9.0, 7.0, 4.0]  # 2+3+4, 3+4, 4
+    assert np.isnan(steps[3])  # never visited
+
+
+def test_run_episode_counts_primitives_and_goal():
+    result = run_episode(Chain(), lambda s: 0)
+    assert result == EpisodeResult(
+        primitives=9, scored=True, first_collision=None, collisions=0, ret=1.0
+    )
+
+
+def test_steps_to_collision_is_primitives_per_collision_over_all_episodes():
+    results = [EpisodeResult(100, False, 10, 2, -0.6), EpisodeResult(50, True, None, 0, 1.0)]
+    m = summarise(results, keeper=True)
+    assert m["mean_steps_to_collision"] == pytest.approx(150 / 2)
+    assert m["mean_steps_to_first_collision"] == pytest.approx((10 + 50) / 2)  # censored at 50
+    assert m["no_collision_pct"] == 50.0 and m["success_pct"] == 50.0
+    assert m["mean_steps_to_shoot"] == 50.0
+
+
+def test_no_collision_figures_without_a_keeper():
+    m = summarise([EpisodeResult(30, True, None, 0, 1.0)], keeper=False)
+    assert "mean_steps_to_collision" not in m and m["success_pct"] == 100.0
