@@ -406,7 +406,10 @@ class Trainer:
             writer.writerows(self.curve)
         if self.curve:
             plot_curve(
-                self.curve, self.out / CURVE_PNG, title=f"{self.settings.module}, seed {self.seed}"
+                self.curve,
+                self.out / CURVE_PNG,
+                title=f"{self.settings.module}, seed {self.seed}",
+                avoid=self.spec.success_event is None,
             )
         run = {
             "module": self.settings.module,
@@ -467,8 +470,10 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def plot_curve(curve: list[list[float]], path: Path, title: str) -> None:
-    """Success and mean return against environment steps and against wall seconds (PNG)."""
+def plot_curve(curve: list[list[float]], path: Path, title: str, avoid: bool = False) -> None:
+    """Success (steps per collision for the avoider) and mean return against environment
+    steps and against wall seconds (PNG).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -481,10 +486,10 @@ def plot_curve(curve: list[list[float]], path: Path, title: str) -> None:
     for col, (x, label) in enumerate(
         [(data[:, 0], "environment steps (primitives)"), (data[:, 1], "wall seconds")]
     ):
-        axes[0, col].plot(x, data[:, 4], marker="o")
+        axes[0, col].plot(x, data[:, 7 if avoid else 4], marker="o")
         axes[1, col].plot(x, data[:, 5], marker="o", color="tab:orange")
         axes[1, col].set_xlabel(label)
-    axes[0, 0].set_ylabel("success of shooting (%)")
+    axes[0, 0].set_ylabel("steps per collision" if avoid else "success of shooting (%)")
     axes[1, 0].set_ylabel("mean return")
     fig.suptitle(title)
     fig.tight_layout()
