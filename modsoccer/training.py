@@ -489,6 +489,8 @@ def plot_curve(curve: list[list[float]], path: Path, title: str, avoid: bool = F
         axes[0, col].plot(x, data[:, 7 if avoid else 4], marker="o")
         axes[1, col].plot(x, data[:, 5], marker="o", color="tab:orange")
         axes[1, col].set_xlabel(label)
+    for ax in axes[:, 0]:  # primitives in thousands, so that tick labels do not collide
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
     axes[0, 0].set_ylabel("steps per collision" if avoid else "success of shooting (%)")
     axes[1, 0].set_ylabel("mean return")
     fig.suptitle(title)
