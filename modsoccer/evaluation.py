@@ -125,18 +125,16 @@ def evaluate_run(
 ) -> dict:
     """Greedy evaluation of a training run's Q table on its module's task."""
     from modsoccer.errors import UsageError
-    from modsoccer.modules import MODULES, make_space
-    from modsoccer.perception import check_perception, open_env
+    from modsoccer.modules import MODULES, module_env
     from modsoccer.training import greedy_policy, load_run
 
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
     settings, q, run = load_run(run_dir, which)
-    perception = check_perception(perception or settings.perception)
-    spec = MODULES[settings.module]
-    seconds = settings.episode_seconds or spec.episode_seconds
-    env, perceive = open_env(spec.task, seed, perception, time_limit=seconds)
-    macro = MacroEnv(env, perceive, make_space(spec), settings.macro)
+    perception = perception or settings.perception
+    macro = module_env(
+        MODULES[settings.module], seed, perception, settings.episode_seconds, settings.macro
+    )
     metrics = evaluate_policy(macro, greedy_policy(q), episodes)
     return {
         "module": settings.module,
@@ -157,20 +155,15 @@ def evaluate_random(
 ) -> dict:
     """The baseline: uniformly random actions (through macro-actions) on a module's task."""
     from modsoccer.errors import UsageError
-    from modsoccer.modules import MODULES, make_space
-    from modsoccer.perception import check_perception, open_env
+    from modsoccer.modules import MODULES, module_env
 
     if module not in MODULES:
         raise UsageError(f"unknown module {module!r}: choose shoot or avoid")
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
-    spec = MODULES[module]
-    env, perceive = open_env(
-        spec.task, seed, check_perception(perception), time_limit=spec.episode_seconds
-    )
-    macro = MacroEnv(env, perceive, make_space(spec))
+    macro = module_env(MODULES[module], seed, perception)
     rng = np.random.default_rng(seed)
-    n_actions = env.action_spec().num_values
+    n_actions = macro.env.action_spec().num_values
     metrics = evaluate_policy(macro, lambda s: int(rng.integers(n_actions)), episodes)
     return {"module": module, "policy": "random", "perception": perception, "seed": seed, **metrics}
 

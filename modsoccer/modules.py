@@ -58,3 +58,34 @@ def space_spec(space) -> dict:
     if is_dataclass(settings):
         out["settings"] = asdict(settings)
     return out
+
+
+def module_env(
+    spec: ModuleSpec,
+    seed: int | None,
+    perception: str,
+    episode_seconds: float | None = None,
+    macro=None,
+):
+    """The module's task seen through its state space, one macro-action a step.
+
+    Args:
+        spec: The module.
+        seed: The environment's seed.
+        perception: ``camera`` or ``projected``.
+        episode_seconds: Episode time limit; ``None`` for the module's own.
+        macro: :class:`modsoccer.macro.MacroSettings`, or ``None`` for the defaults.
+
+    Returns:
+        A :class:`modsoccer.macro.MacroEnv` with a fresh state space.
+    """
+    from modsoccer.macro import MacroEnv
+    from modsoccer.perception import check_perception, open_env
+
+    env, perceive = open_env(
+        spec.task,
+        seed,
+        check_perception(perception),
+        time_limit=episode_seconds or spec.episode_seconds,
+    )
+    return MacroEnv(env, perceive, make_space(spec), macro)

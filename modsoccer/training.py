@@ -24,8 +24,8 @@ from modsoccer.learning.checkpoint import load_checkpoint, save_checkpoint
 from modsoccer.learning.exploration import EpsilonGreedy, LinearDecay
 from modsoccer.learning.qtable import QTable
 from modsoccer.learning.td import discount_for
-from modsoccer.macro import MacroEnv, MacroSettings
-from modsoccer.modules import MODULES, ModuleSpec, make_space, space_spec
+from modsoccer.macro import MacroSettings
+from modsoccer.modules import MODULES, ModuleSpec, module_env, space_spec
 
 CHECKPOINT = "checkpoint.npz"
 BEST = "best.npz"  # the Q table of the best curve evaluation so far
@@ -174,7 +174,7 @@ class Trainer:
     """
 
     def __init__(self, settings: TrainSettings, seed: int, out: str | Path) -> None:
-        from modsoccer.perception import check_perception, open_env
+        from modsoccer.perception import check_perception
 
         if settings.module not in MODULES:
             raise UsageError(f"unknown module {settings.module!r}: choose shoot or avoid")
@@ -188,14 +188,15 @@ class Trainer:
         self.episode_seconds = settings.episode_seconds or self.spec.episode_seconds
         env_seq, learner_seq, eval_seq = np.random.SeedSequence(seed).spawn(3)
         self._eval_seed = int(eval_seq.generate_state(1)[0])
-        env, perceive = open_env(
-            self.spec.task,
+        self.macro = module_env(
+            self.spec,
             int(env_seq.generate_state(1)[0]),
             settings.perception,
-            time_limit=self.episode_seconds,
+            self.episode_seconds,
+            settings.macro,
         )
-        self.space = make_space(self.spec)
-        self.macro = MacroEnv(env, perceive, self.space, settings.macro)
+        self.space = self.macro.space
+        env = self.macro.env
         self.q = QTable(self.space.n, env.action_spec().num_values)
         self.rng = np.random.default_rng(learner_seq)
         self.explore = EpsilonGreedy(
@@ -304,16 +305,15 @@ class Trainer:
     def evaluate(self, episodes: int, seed: int | None = None) -> dict:
         """Greedy evaluation on the module's task from its own (full-difficulty) start."""
         from modsoccer.evaluation import evaluate_policy
-        from modsoccer.perception import open_env
 
         if self._eval_env is None:
-            env, perceive = open_env(
-                self.spec.task,
+            self._eval_env = module_env(
+                self.spec,
                 self._eval_seed,
                 self.settings.perception,
-                time_limit=self.episode_seconds,
+                self.episode_seconds,
+                self.settings.macro,
             )
-            self._eval_env = MacroEnv(env, perceive, make_space(self.spec), self.settings.macro)
         # Re-seed per evaluation, so that every curve point sees the same episodes.
         self._eval_env.env.random_state.seed(self._eval_seed if seed is None else seed)
         return evaluate_policy(self._eval_env, greedy_policy(self.q), episodes)

@@ -55,7 +55,10 @@ class Car(_ModelEntity):
             root.find("actuator", f"{w}_drive")
             for w in ("front_left", "front_right", "rear_left", "rear_right")
         ]
-        self.collision_geoms = [g for g in root.find_all("geom") if g.dclass.dclass != "visual"]
+        wheel = root.find("geom", "front_left_wheel_collision")
+        self.wheel_radius = float(
+            (wheel.size if wheel.size is not None else wheel.dclass.geom.size)[0]
+        )
 
 
 class Ball(_ModelEntity):
@@ -96,4 +99,3 @@ class Keeper(_ModelEntity):
         self.joints = [root.find("joint", n) for n in ("x", "y", "yaw")]
         self.actuators = [root.find("actuator", n) for n in ("x", "y", "yaw")]
         self.camera = root.find("camera", "eye")
-        self.collision_geoms = [root.find("geom", "body_collision")]

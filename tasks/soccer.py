@@ -217,9 +217,9 @@ class SoccerTask(composer.Task):
         camera = FastCamera(self._car.camera, height=s.camera_height, width=s.camera_width)
         self._task_observables = {
             "camera": camera,
-            "car_pose": observable.Generic(lambda physics: self._car_pose().copy()),
-            "ball_pos": observable.Generic(lambda physics: self._ball_pos().copy()),
-            "keeper_pose": observable.Generic(lambda physics: self._keeper_pose().copy()),
+            "car_pose": observable.Generic(lambda physics: self._car_pose()),
+            "ball_pos": observable.Generic(lambda physics: self._ball_pos()),
+            "keeper_pose": observable.Generic(lambda physics: self._keeper_pose()),
             "scored": observable.Generic(lambda physics: np.bool_(self._scored)),
             "collided": observable.Generic(lambda physics: np.bool_(self._collided)),
         }
@@ -264,15 +264,14 @@ class SoccerTask(composer.Task):
     def after_compile(self, physics, random_state) -> None:  # noqa: D102
         model = physics.model.ptr
         self._data = physics.data.ptr
-        self._car_joint = physics.bind(composer_freejoint(self._car)).element_id
-        self._car_qpos = model.jnt_qposadr[self._car_joint]
+        self._car_qpos = model.jnt_qposadr[physics.bind(composer_freejoint(self._car)).element_id]
         self._steer_ids = physics.bind(self._car.steer_actuators).element_id
         self._drive_ids = physics.bind(self._car.drive_actuators).element_id
         if self._ball is not None:
             joint = physics.bind(composer_freejoint(self._ball)).element_id
             self._ball_qpos = model.jnt_qposadr[joint]
             dof = model.jnt_dofadr[joint]
-            physics.model.ptr.dof_damping[dof + 3 : dof + 6] = self.settings.ball_damping
+            model.dof_damping[dof + 3 : dof + 6] = self.settings.ball_damping
             self._ball_radius = self._ball.radius
             # The target goal is not rotated, so its mouth is an axis-aligned box in the world.
             mujoco.mj_kinematics(model, self._data)
@@ -348,7 +347,7 @@ class SoccerTask(composer.Task):
         steer = s.steer_angle * primitive.steer
         ctrl = self._data.ctrl
         ctrl[self._steer_ids] = (steer, steer, -steer, -steer)
-        ctrl[self._drive_ids] = primitive.drive * s.forward_speed / 0.05  # wheel radius 0.05 m
+        ctrl[self._drive_ids] = primitive.drive * s.forward_speed / self._car.wheel_radius
         if self._keeper is not None:
             self._keeper_step(random_state)
         self._since_collision += 1
