@@ -91,7 +91,7 @@ def _perception_loop(perception: str, steps: int, repeats: int) -> float:
     from modsoccer.perception import open_env
 
     env, perceive = open_env("shoot_avoid", 0, perception)
-    space = states.CompositeSpace(states.ShootingSpace(), states.AvoidingSpace())
+    space = states.shoot_avoid_space()
     actions = np.random.default_rng(0).integers(7, size=steps)
     counter = iter(range(10**12))
 

@@ -117,8 +117,8 @@ class _Overlay:
     def __call__(self, frame: np.ndarray) -> tuple[np.ndarray, str]:
         from modsoccer import vision
 
-        masks = vision.masks(frame)
-        percept = vision.extract(frame)
+        masks = vision.masks(frame)  # once: the percept is made from the same masks
+        percept = vision.percept_from_masks(masks, frame.shape[1], frame.shape[0])
         text = self.space.describe(self.space.encode(percept))
         return vision.draw_overlay(frame, percept, masks), text
 
