@@ -29,6 +29,59 @@ def _best_rate(fn: Callable[[], None], count: int, repeats: int) -> float:
     return count / best
 
 
+def _loop_steps(steps: int) -> int:
+    """Length of the rollout the learner loops and the physics they ride on are timed over."""
+    return max(steps, 1000)
+
+
+def _rollout_actions(count: int) -> np.ndarray:
+    """The benchmark's random primitives: the same for every loop, so the same trajectory."""
+    return np.random.default_rng(0).integers(7, size=count)
+
+
+def _record_controls(env, actions: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Roll ``actions`` out through ``env``: per episode, its start state and the actuator
+    controls of each of its control steps.
+    """
+    physics = env.physics
+    env.reset()
+    episodes, ctrls = [], []
+    start = physics.get_state().copy()
+    for action in actions.tolist():
+        last = env.step(action).last()
+        ctrls.append(physics.data.ctrl.copy())
+        if last:
+            episodes.append((start, np.array(ctrls)))
+            env.reset()
+            start, ctrls = physics.get_state().copy(), []
+    if ctrls:
+        episodes.append((start, np.array(ctrls)))
+    return episodes
+
+
+def _replay_rate(physics, episodes, substeps: int, repeats: int) -> float:
+    """Best control steps/s of physics alone (``physics.step``) replaying recorded controls:
+    the physics of the very trajectory a loop drives, contacts and all, with no Python around
+    it but the actuator writes. Episode starts are set untimed.
+    """
+    ctrl = physics.data.ptr.ctrl
+    count = sum(len(c) for _, c in episodes)
+    best = float("inf")
+    for _ in range(repeats):
+        total = 0.0
+        for state, ctrls in episodes:
+            physics.set_state(state)
+            physics.forward()
+            start = time.perf_counter()
+            for c in ctrls:
+                ctrl[:] = c
+                for _ in range(substeps):
+                    physics.step()
+            total += time.perf_counter() - start
+        best = min(best, total)
+    return count / best
+
+
 def bench_world(steps: int = 300, repeats: int = 3) -> dict:
     """Physics, robot-camera rendering (ours and MuJoCo's defaults) and ``env.step``."""
     from dm_control import mjcf
@@ -48,7 +101,12 @@ def bench_world(steps: int = 300, repeats: int = 3) -> dict:
             physics.step()
 
     result: dict = {"physics_substeps_per_control_step": substeps}
-    result["physics_steps_per_s"] = _best_rate(physics_control_step, steps, repeats)
+    # The world at rest after a reset: the cheapest physics there is (few, settled contacts).
+    result["physics_idle_steps_per_s"] = _best_rate(physics_control_step, steps, repeats)
+    # The physics the learner loops ride on: their own random rollout, car driving.
+    episodes = _record_controls(env, _rollout_actions(_loop_steps(steps)))
+    result["physics_steps_per_s"] = _replay_rate(physics, episodes, substeps, repeats)
+    env.reset()
 
     settings = env.task.settings
     robot = camera(physics, env.task.car.camera, settings.camera_height, settings.camera_width)
@@ -86,33 +144,37 @@ def bench_world(steps: int = 300, repeats: int = 3) -> dict:
 
 
 def _perception_loop(perception: str, steps: int, repeats: int) -> float:
-    """Steps/s of env step + percept + composite state encode, through one perception."""
+    """Steps/s of env step + percept + composite state encode, through one perception.
+
+    Each repeat runs the benchmark's rollout from the first reset, so that every repeat, and
+    the physics replay of :func:`bench_world`, follows one trajectory.
+    """
     from modsoccer import states
     from modsoccer.perception import open_env
 
     env, perceive = open_env("shoot_avoid", 0, perception)
     space = states.shoot_avoid_space()
-    actions = np.random.default_rng(0).integers(7, size=steps)
-    counter = iter(range(10**12))
-
-    def loop_step() -> None:
-        i = next(counter)
-        ts = env.step(int(actions[i % steps]))
-        space.encode(perceive(ts))
-        if ts.last():
-            env.reset()
-            space.reset()
-
-    env.reset()
-    rate = _best_rate(loop_step, steps, repeats)
+    actions = _rollout_actions(steps).tolist()
+    best = float("inf")
+    for _ in range(repeats):
+        env.reset()
+        space.reset()
+        start = time.perf_counter()
+        for action in actions:
+            timestep = env.step(action)
+            space.encode(perceive(timestep))
+            if timestep.last():
+                env.reset()
+                space.reset()
+        best = min(best, time.perf_counter() - start)
     env.close()
-    return rate
+    return steps / best
 
 
 def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
     """The learners' loops: camera (render + HSV extract) and projected (no rendering)."""
     camera = _perception_loop("camera", steps, repeats)
-    projected = _perception_loop("projected", max(steps, 1000), repeats)
+    projected = _perception_loop("projected", _loop_steps(steps), repeats)
     return {"camera_loop_steps_per_s": camera, "projected_loop_steps_per_s": projected}
 
 

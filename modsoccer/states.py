@@ -168,6 +168,13 @@ class ObjectSpace(StateSpace):
         self.n_orient = len(ORIENTATIONS) if orientation else 1
         self.n_seen = len(POSITIONS) * len(SIZES) * self.n_orient
         self.n = self.n_seen + len(LOST)
+        # Per-frame constants: encoding runs on every control step of every learner.
+        pm, om = settings.position_margin, settings.orientation_margin
+        self._position_margins = (pm, pm)
+        self._size_margins = tuple(settings.size_margin * e for e in size_edges)
+        edge = math.log(settings.orientation_ratio) - 1e-9  # "at least r times": inclusive
+        self._orientation_edges = (-edge, edge)
+        self._orientation_margins = (om, om)
         self.reset()
 
     def reset(self) -> None:  # noqa: D102
@@ -177,25 +184,20 @@ class ObjectSpace(StateSpace):
     def _orientation(self, blob: Blob, previous: int | None) -> int:
         # log(left / right) against +-log(ratio): left edge taller (positive) is right-facing,
         # seen from the goal's left with the mouth turned toward the image's right.
-        s = self.settings
         skew = math.log(max(blob.left_height, 1.0) / max(blob.right_height, 1.0))
-        edge = math.log(s.orientation_ratio) - 1e-9  # "at least r times": both edges inclusive
-        m = s.orientation_margin
-        return _sticky_bin(skew, (-edge, edge), previous, (m, m))
+        return _sticky_bin(skew, self._orientation_edges, previous, self._orientation_margins)
 
     def encode(self, percept: Percept) -> int:  # noqa: D102
         blob = getattr(percept, self.name)
         if blob is None:
             self._last = None
             return self.n_seen + (self.lost_side == "right")
-        s, last = self.settings, self._last
+        last = self._last
         x = blob.cx / percept.width
         self.lost_side = "left" if x < 0.5 else "right"
-        pm = s.position_margin
-        position = _sticky_bin(x, s.x_edges, last and last[0], (pm, pm))
+        position = _sticky_bin(x, self.settings.x_edges, last and last[0], self._position_margins)
         area = blob.area / (percept.width * percept.height)
-        sm = tuple(s.size_margin * e for e in self.size_edges)
-        size = _sticky_bin(area, self.size_edges, last and last[1], sm)
+        size = _sticky_bin(area, self.size_edges, last and last[1], self._size_margins)
         orient = self._orientation(blob, last and last[2]) if self.n_orient > 1 else 0
         self._last = (position, size, orient)
         return (position * len(SIZES) + size) * self.n_orient + orient
@@ -271,7 +273,10 @@ class CompositeSpace(StateSpace):
         return tuple(reversed(parts))
 
     def encode(self, percept: Percept) -> int:  # noqa: D102
-        return self.index([s.encode(percept) for s in self.spaces])
+        index = 0  # as :meth:`index`, without its checks: factors encode in range
+        for space in self.spaces:
+            index = index * space.n + space.encode(percept)
+        return index
 
     def describe(self, index: int) -> str:  # noqa: D102
         return " ".join(s.describe(i) for s, i in zip(self.spaces, self.decode(index), strict=True))

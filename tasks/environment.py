@@ -1,24 +1,31 @@
-"""``composer.Environment`` with a lean physics substep.
+"""``composer.Environment`` with a lean control step.
 
 Composer steps physics one substep at a time through several layers of Python (hooks, the
-physics wrapper's per-step warning check, its legacy step). modsoccer's tasks hook nothing
-before a substep and one cheap event check after it, so :class:`SoccerEnvironment` makes each
-substep the two MuJoCo calls composer's legacy step makes (``mj_step2`` then ``mj_step1``,
-which keeps mjData in sync for observations) plus the task's ``after_substep``, and checks for
-an invalid physics state once per control step instead of once per substep. The calls into
-MuJoCo are the same, in the same order: results are bit for bit those of composer's step.
-Any configuration that needs more (an entity's substep hooks, RK4, non-legacy stepping) falls
-back to composer's own substep.
+physics wrapper's per-step warning check, its legacy step, an observation update after every
+substep). modsoccer's tasks hook nothing before a substep and one cheap event check after it,
+and their observables are read once, at the end of the control step. So
+:class:`SoccerEnvironment` makes each substep the two MuJoCo calls composer's legacy step makes
+(``mj_step2`` then ``mj_step1``, which keeps mjData in sync for observations) plus the task's
+``after_substep``, checks for an invalid physics state once per control step instead of once
+per substep, and skips the observation updates between substeps when none is scheduled there.
+The calls into MuJoCo are the same, in the same order, and every observation is taken when
+composer takes it: results are bit for bit those of composer's step (a test holds it to that).
+Any configuration that needs more (an entity's step or substep hooks, RK4, non-legacy
+stepping, an observable updated or buffered within a control step) falls back to composer.
 """
 
 from __future__ import annotations
 
+import dm_env
 import mujoco
+from absl import logging
 from dm_control import composer
+from dm_control.composer.observation import updater as observation_updater
+from dm_control.rl import control
 
 
 class SoccerEnvironment(composer.Environment):
-    """A composer environment whose substeps skip composer's per-substep layers."""
+    """A composer environment whose control steps skip composer's per-substep layers."""
 
     def _recompile_physics_and_update_observables(self) -> None:
         super()._recompile_physics_and_update_observables()
@@ -29,12 +36,69 @@ class SoccerEnvironment(composer.Environment):
             physics.legacy_step
             and physics.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
             and trivial_task_hook
-            and not hooks._before_substep.entity_hooks
-            and not hooks._before_substep.extra_hooks
-            and not hooks._after_substep.entity_hooks
-            and not hooks._after_substep.extra_hooks
+            and not any(
+                getattr(hooks, "_" + name).entity_hooks or getattr(hooks, "_" + name).extra_hooks
+                for name in ("before_substep", "after_substep", "before_step", "after_step")
+            )
         )
         self._raw = (physics.model.ptr, physics.data.ptr)
+
+    def reset(self):  # noqa: D102
+        timestep = super().reset()
+        # Observables that composer samples only at the end of a control step (one-entry
+        # buffer, every substep, no delay) leave nothing to do between substeps.
+        n = self._n_sub_steps
+        self._quiet_substeps = all(
+            e.update_interval == observation_updater.DEFAULT_UPDATE_INTERVAL
+            and e.delay == observation_updater.DEFAULT_DELAY
+            and e.buffer_size < n
+            for e in self._observation_updater._enabled_list
+        )
+        return timestep
+
+    def step(self, action):  # noqa: D102
+        if not (self._lean and self._quiet_substeps):
+            if self._lean:
+                with self._physics.check_invalid_state():
+                    return super().step(action)
+            return super().step(action)
+        if self._reset_next_step:
+            self._reset_next_step = False
+            return self.reset()
+        task, proxy, random_state = self._task, self._physics_proxy, self._random_state
+        hooks, updater = self._hooks, self._observation_updater
+        hooks.before_step(proxy, action, random_state)
+        updater.prepare_for_next_control_step()
+        model, data = self._raw
+        divergent = False
+        try:
+            with self._physics.check_invalid_state():
+                for _ in range(self._n_sub_steps):
+                    mujoco.mj_step2(model, data)
+                    mujoco.mj_step1(model, data)
+                    task.after_substep(proxy, random_state)
+        except control.PhysicsError as error:
+            if self._raise_exception_on_physics_error:
+                raise
+            logging.warning(error)
+            divergent = True
+        # The updates composer makes between substeps find nothing scheduled: only count them.
+        updater._step_counter += self._n_sub_steps - 1
+        hooks.after_step(proxy, random_state)
+        updater.update()
+        if divergent:
+            reward, discount, terminating = 0.0, 0.0, True
+        else:
+            reward = task.get_reward(proxy)
+            discount = task.get_discount(proxy)
+            terminating = (
+                task.should_terminate_episode(proxy) or self._physics.time() >= self._time_limit
+            )
+        observation = updater.get_observation()
+        if not terminating:
+            return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
+        self._reset_next_step = True
+        return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
 
     def _substep(self, action) -> None:
         if not self._lean:
@@ -44,9 +108,3 @@ class SoccerEnvironment(composer.Environment):
         mujoco.mj_step2(model, data)
         mujoco.mj_step1(model, data)
         self._task.after_substep(self._physics_proxy, self._random_state)
-
-    def step(self, action):  # noqa: D102
-        if not self._lean:
-            return super().step(action)
-        with self._physics.check_invalid_state():
-            return super().step(action)

@@ -355,8 +355,10 @@ class SoccerTask(composer.Task):
 
     def _keeper_step(self, random_state) -> None:
         ks = self.settings.keeper
-        pose = tuple(self._keeper_pose())
-        car = tuple(self._car_pose()[:2])
+        qpos = self._data.qpos
+        pose = tuple(qpos[self._keeper_qpos].tolist())
+        c = self._car_qpos
+        car = tuple(qpos[c : c + 2].tolist())
         draw = random_state.uniform()  # drawn every step: the stream does not depend on views
         self.keeper_sees_car = keeper_rule.sees(pose, car, ks)
         self.keeper_chasing = (
@@ -387,7 +389,7 @@ class SoccerTask(composer.Task):
 
     # ----------------------------------------------------------------- poses
     def _car_pose(self) -> np.ndarray:
-        q = self._data.qpos[self._car_qpos : self._car_qpos + 7]
+        q = self._data.qpos[self._car_qpos : self._car_qpos + 7].tolist()
         return np.array([q[0], q[1], _quat_yaw(q[3:7])])
 
     def _ball_pos(self) -> np.ndarray:

@@ -209,19 +209,26 @@ def test_lean_environment_matches_composer_bit_for_bit():
     from modsoccer.tasks import build, settings_from_options
 
     def trajectory(env_class):
-        settings = settings_from_options()
-        env = env_class(build("shoot_avoid", settings), time_limit=settings.time_limit,
-                        random_state=11, strip_singleton_obs_buffer_dim=True,
-                        recompile_mjcf_every_episode=False)
+        # Short episodes, so that resets and last steps are compared too.
+        settings = settings_from_options(time_limit=3.0)
+        env = env_class(
+            build("shoot_avoid", settings),
+            time_limit=settings.time_limit,
+            random_state=11,
+            strip_singleton_obs_buffer_dim=True,
+            recompile_mjcf_every_episode=False,
+        )
         rng = np.random.default_rng(0)
-        out = [env.reset().observation]
-        for _ in range(60):
-            out.append(env.step(int(rng.integers(7))).observation)
+        out = [env.reset()]
+        for _ in range(100):
+            out.append(env.step(int(rng.integers(7))))
         return env, out
 
     lean_env, lean = trajectory(modsoccer.tasks.environment.SoccerEnvironment)
     _, plain = trajectory(composer.Environment)
-    assert lean_env._lean  # the fast path was taken
+    assert lean_env._lean and lean_env._quiet_substeps  # the fast path was taken
+    assert sum(ts.last() for ts in plain) >= 2
     for a, b in zip(lean, plain, strict=True):
-        for key in a:
-            assert a[key].tobytes() == b[key].tobytes(), key
+        assert (a.step_type, a.reward, a.discount) == (b.step_type, b.reward, b.discount)
+        for key in a.observation:
+            assert a.observation[key].tobytes() == b.observation[key].tobytes(), key
