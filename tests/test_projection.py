@@ -10,8 +10,9 @@ import pytest
 
 import modsoccer
 from modsoccer import states, vision
+from modsoccer._projection_kernels import fill_hull
 from modsoccer.policies import chase_policy
-from modsoccer.projection import LABELS, Projector, _fill, _row_polygons
+from modsoccer.projection import LABELS, Projector
 from modsoccer.tasks.camera import camera, render
 from tests.conftest import set_car
 
@@ -115,22 +116,22 @@ def _inside_centres(poly: np.ndarray, height: int, width: int) -> np.ndarray:
 
 
 def test_fill_colours_exactly_the_pixels_whose_centres_are_inside():
+    """The kernel's fill of the convex hull of random points, against a brute-force test of
+    every pixel centre, for hulls from sub-pixel to larger than the image."""
     rng = np.random.default_rng(0)
-    hulls = []
-    for scale in (0.8, 3.0, 12.0, 40.0):
-        for _ in range(40):
-            pts = rng.random((8, 2)) * scale + rng.random(2) * (60 - scale)
-            hulls.append(cv2.convexHull(pts.astype(np.float32)))
     wrong = total = 0
-    for hull, poly in zip(hulls, _row_polygons(hulls, 64), strict=True):
-        img = np.zeros((64, 64), np.uint8)
-        if poly is not None:
-            _fill(img, poly)
-        truth = _inside_centres(hull, 64, 64)
-        wrong += int(((img > 0) != truth).sum())
-        total += int(truth.sum())
-    # Only centres within 1/256 pixel of an edge may go either way.
-    assert wrong <= 0.002 * total
+    for scale in (0.8, 3.0, 12.0, 40.0, 90.0):
+        for _ in range(40):
+            pts = (rng.random((8, 2)) * scale + rng.random(2) * (60 - scale)).astype(np.float32)
+            img = np.zeros((64, 64), np.uint8)
+            fill_hull(img, pts.astype(np.float64), 3)
+            truth = _inside_centres(cv2.convexHull(pts), 64, 64)
+            assert set(np.unique(img)) <= {0, 3}
+            wrong += int(((img > 0) != truth).sum())
+            total += int(truth.sum())
+    assert total > 10000
+    # Only centres exactly on an edge may go either way.
+    assert wrong <= 1e-4 * total
 
 
 def test_masks_match_the_renderers_segmentation():
