@@ -6,8 +6,9 @@ features of every object class: project, clip, order, fill, then measure the blo
 two flat tables (see :func:`pack`), so that a frame costs one dispatch with few arguments.
 
 Conventions: pixel coordinates put pixel centres on integers; camera coordinates are x right,
-y up, looking down -z, and ``d`` is the depth along -z. Solids' vertices come to the kernel as
-``(u * d, v * d, d)``, homogeneous pixel coordinates, which interpolate linearly along edges.
+y up, looking down -z, and ``d`` is the depth along -z. Solids' vertices (static ones in the
+world frame, moving ones in their body's) become ``(u * d, v * d, d)``, homogeneous pixel
+coordinates, which interpolate linearly along edges, so that the near plane cuts them there.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ CIRCLE_POINTS = 24  # points on a sphere's outline circle
 _ANGLES = np.linspace(0.0, 2 * math.pi, CIRCLE_POINTS, endpoint=False)
 _COS = np.cos(_ANGLES)
 _SIN = np.sin(_ANGLES)
+_LANES = np.uint64(0x0101010101010101)  # one in every byte of a word
+_HIGH = np.uint64(0x8080808080808080)  # the top bit of every byte
 
 # Columns of the item table (int64), one row per solid.
 I_START, I_COUNT, I_LABEL, I_GROUND, I_GEOM, I_CYLINDER, I_BODY, I_EDGES, I_NEDGES = range(9)
@@ -370,7 +373,7 @@ def _measure(img, label, box, settings, work, out):
         label: The label to measure.
         box: Rows and columns (min, max) that hold all its pixels.
         settings: The settings table (vision's limits).
-        work: Scratch, at least ``8 * rows * (columns // 2 + 1) + rows + 1`` int64s.
+        work: Scratch, at least ``8 * H * (W // 2 + 2) + H + 2`` int64s for an (H, W) image.
         out: The feature row (``O_`` columns) to write.
     """
     r0, r1, c0, c1 = box[0], box[1], box[2], box[3]
@@ -393,9 +396,41 @@ def _measure(img, label, box, settings, work, out):
     )
     first = work[8 * cap : 8 * cap + r1 - r0 + 2]  # each row's first run
     n = 0
+    pattern = np.uint64(label) * _LANES
+    words = img.view(np.uint64) if width % 8 == 0 else np.empty((0, 0), np.uint64)
     for r in range(r0, r1 + 1):
         first[r - r0] = n
         pixels = img[r]
+        inside = False
+        s = 0
+        if words.shape[0]:
+            # Eight pixels at a time: a word wholly in the label, or wholly out of it, needs
+            # no look at its bytes (the label pixels are the zero bytes of ``word ^ pattern``).
+            line = words[r]
+            for w in range(c0 >> 3, (c1 >> 3) + 1):
+                x = line[w] ^ pattern
+                if x == 0:
+                    if not inside:
+                        s, inside = 8 * w, True
+                    continue
+                if (x - _LANES) & ~x & _HIGH == 0:
+                    if inside:
+                        row[n], start[n], end[n], parent[n] = r, s, 8 * w - 1, n
+                        n += 1
+                        inside = False
+                    continue
+                for c in range(8 * w, 8 * w + 8):
+                    if pixels[c] == label:
+                        if not inside:
+                            s, inside = c, True
+                    elif inside:
+                        row[n], start[n], end[n], parent[n] = r, s, c - 1, n
+                        n += 1
+                        inside = False
+            if inside:
+                row[n], start[n], end[n], parent[n] = r, s, 8 * (c1 >> 3) + 7, n
+                n += 1
+            continue
         c = c0
         while c <= c1:
             if pixels[c] == label:

@@ -6,7 +6,8 @@ rasterises a small label image (one object class per pixel) far to near, the pai
 algorithm, so that the keeper hides the ball behind it and goals hide what is behind them,
 and measures one blob per class in it exactly as :func:`modsoccer.vision.percept_from_masks`
 measures the camera's masks. The whole frame is one compiled call
-(:mod:`modsoccer._projection_kernels`, numba), a few microseconds.
+(:mod:`modsoccer._projection_kernels`, numba): tens of microseconds, where the rendered
+path takes milliseconds.
 
 How it matches MuJoCo's renderer:
 
@@ -348,15 +349,10 @@ class Projector:
     def percept(self, physics) -> Percept:
         """What the robot camera would see now, as :func:`modsoccer.vision.extract` says it."""
         rows = self._frame(physics).tolist()
-        blobs = {}
-        for name in vision.BLOB_OBJECTS:
-            _, seen, cx, cy, area, x, y, w, h, left, right = rows[LABELS[name]]
-            if seen:
-                bbox = (int(x), int(y), int(w), int(h))
-                blobs[name] = Blob(cx, cy, area, bbox, left, right)
+        ball, goal, keeper = _blob(rows[_BALL]), _blob(rows[_GOAL]), _blob(rows[_KEEPER])
         _, seen, _, _, area, x, y, w, h, _, _ = rows[LABELS["lines"]]
         lines = Lines(area, (int(x), int(y), int(w), int(h))) if seen else None
-        return Percept(self.width, self.height, lines=lines, **blobs)
+        return Percept(self.width, self.height, ball, goal, keeper, lines)
 
     def _frame(self, physics) -> np.ndarray:
         """Run the frame kernel: the label image into the projector's buffer and the
@@ -384,6 +380,15 @@ class Projector:
             )
         kernels.frame(*self._args)
         return self._features
+
+
+_BALL, _GOAL, _KEEPER = LABELS["ball"], LABELS["goal"], LABELS["keeper"]
+
+
+def _blob(row: list[float]) -> Blob | None:
+    """A blob from its row of kernel features (``O_`` columns), ``None`` when not seen."""
+    _, seen, cx, cy, area, x, y, w, h, left, right = row
+    return Blob(cx, cy, area, (int(x), int(y), int(w), int(h)), left, right) if seen else None
 
 
 # ------------------------------------------------------------------------------- diagnostics

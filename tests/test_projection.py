@@ -134,6 +134,26 @@ def test_fill_colours_exactly_the_pixels_whose_centres_are_inside():
     assert wrong <= 1e-4 * total
 
 
+def test_percept_is_what_vision_measures_in_the_label_image():
+    """The compiled measurement follows :func:`vision.percept_from_masks` to the bit: pieces,
+    noise, centroids, boxes and edge heights, lines included."""
+    env = modsoccer.load("shoot_avoid", seed=2, render_camera=False)
+    projector = Projector(env)
+    rng = np.random.default_rng(2)
+    timestep = env.reset()
+    seen = 0
+    for _ in range(150):
+        percept = projector.percept(env.physics)
+        masks = projector.masks(env.physics)
+        assert percept == vision.percept_from_masks(masks, W, H)
+        seen += percept.ball is not None and percept.keeper is not None
+        if timestep.last():
+            timestep = env.reset()
+        timestep = env.step(int(rng.integers(7)))
+    env.close()
+    assert seen > 10
+
+
 def test_masks_match_the_renderers_segmentation():
     env = modsoccer.load("shoot_avoid", seed=1)
     env.reset()
