@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import modsoccer
+from modsoccer import _projection_kernels as kernels
 from modsoccer import states, vision
 from modsoccer._projection_kernels import fill_hull
 from modsoccer.policies import chase_policy
@@ -132,6 +133,33 @@ def test_fill_colours_exactly_the_pixels_whose_centres_are_inside():
     assert total > 10000
     # Only centres exactly on an edge may go either way.
     assert wrong <= 1e-4 * total
+
+
+@pytest.mark.parametrize("width", [128, 37])  # whole 8-pixel words, and not
+def test_run_length_measure_equals_vision_on_random_masks(width):
+    """Noisy random masks (many pieces, some dropped as noise): the kernel's blob equals
+    :func:`vision.blob_from_mask`'s exactly."""
+    rng = np.random.default_rng(width)
+    s = vision.DEFAULT
+    settings = np.array([0, 4, s.min_component_area, s.min_blob_area, s.edge_columns])
+    work = np.zeros(8 * 30 * (width // 2 + 2) + 32, np.int64)
+    for _ in range(100):
+        img = (rng.random((30, width)) < rng.random() * 0.6).astype(np.uint8) * 2
+        ys, xs = np.nonzero(img)
+        box = [ys.min(), ys.max(), xs.min(), xs.max()] if len(ys) else [30, -1, width, -1]
+        out = np.zeros(kernels.FEATURES)
+        kernels._measure(img, 2, np.array(box, np.int64), settings, work, out)
+        blob = vision.blob_from_mask(img)
+        assert bool(out[kernels.O_SEEN]) == (blob is not None)
+        if blob is not None:
+            bbox = tuple(int(v) for v in out[kernels.O_X : kernels.O_H + 1])
+            left, right = out[kernels.O_LEFT], out[kernels.O_RIGHT]
+            assert (out[kernels.O_CX], out[kernels.O_CY], out[kernels.O_AREA]) == (
+                blob.cx,
+                blob.cy,
+                blob.area,
+            )
+            assert (bbox, left, right) == (blob.bbox, blob.left_height, blob.right_height)
 
 
 def test_percept_is_what_vision_measures_in_the_label_image():
