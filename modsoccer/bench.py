@@ -43,8 +43,8 @@ def _record_controls(env, actions: np.ndarray) -> list[tuple[np.ndarray, np.ndar
     """Roll ``actions`` out through ``env``: per episode, its start state and the actuator
     controls of each of its control steps.
     """
+    env.reset()  # before taking the physics: the first reset compiles a new one
     physics = env.physics
-    env.reset()
     episodes, ctrls = [], []
     start = physics.get_state().copy()
     for action in actions.tolist():

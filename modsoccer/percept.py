@@ -6,15 +6,17 @@ poses through the camera's pinhole model. The state encoders in :mod:`modsoccer.
 consume it and never look at pixels.
 
 Image coordinates: pixels, x to the right, y down, origin at the top-left corner.
+
+The three records are named tuples: immutable, compared by value, and built in a fraction of
+a frozen dataclass's time, which counts on the projected path (one percept per control step).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True)
-class Blob:
+class Blob(NamedTuple):
     """One object's region in the image.
 
     Attributes:
@@ -35,8 +37,7 @@ class Blob:
     right_height: float = 0.0
 
 
-@dataclass(frozen=True)
-class Lines:
+class Lines(NamedTuple):
     """The white field lines seen in the image.
 
     Attributes:
@@ -48,8 +49,7 @@ class Lines:
     bbox: tuple[int, int, int, int]
 
 
-@dataclass(frozen=True)
-class Percept:
+class Percept(NamedTuple):
     """Everything the learners may know of one frame.
 
     Attributes:

@@ -7,17 +7,21 @@ and their observables are read once, at the end of the control step. So
 :class:`SoccerEnvironment` makes each substep the two MuJoCo calls composer's legacy step makes
 (``mj_step2`` then ``mj_step1``, which keeps mjData in sync for observations) plus the task's
 ``after_substep``, checks for an invalid physics state once per control step instead of once
-per substep, and skips the observation updates between substeps when none is scheduled there.
+per substep, and, when composer would deliver every observable as one sample taken at the
+end of the control step, takes those samples itself instead of running its observation
+updater after every substep.
 The calls into MuJoCo are the same, in the same order, and every observation is taken when
 composer takes it: results are bit for bit those of composer's step (a test holds it to that).
 Any configuration that needs more (an entity's step or substep hooks, RK4, non-legacy
-stepping, an observable updated or buffered within a control step) falls back to composer.
+stepping, an observable updated, delayed, buffered or aggregated within a control step) falls
+back to composer.
 """
 
 from __future__ import annotations
 
 import dm_env
 import mujoco
+import numpy as np
 from absl import logging
 from dm_control import composer
 from dm_control.composer.observation import updater as observation_updater
@@ -45,19 +49,35 @@ class SoccerEnvironment(composer.Environment):
 
     def reset(self):  # noqa: D102
         timestep = super().reset()
-        # Observables that composer samples only at the end of a control step (one-entry
-        # buffer, every substep, no delay) leave nothing to do between substeps.
-        n = self._n_sub_steps
-        self._quiet_substeps = all(
-            e.update_interval == observation_updater.DEFAULT_UPDATE_INTERVAL
-            and e.delay == observation_updater.DEFAULT_DELAY
-            and e.buffer_size < n
-            for e in self._observation_updater._enabled_list
-        )
+        self._direct = self._direct_observables()
         return timestep
 
+    def _direct_observables(self):
+        """``(type of dict, [(name, callable)])`` when composer would deliver each enabled
+        observable as one fresh sample taken at the end of the control step, else ``None``.
+
+        That is so for an observable sampled every substep with no delay, a one-entry buffer
+        without a buffer dimension, and no aggregator: the updates between substeps have
+        nothing scheduled, and the observation is ``np.array`` of the last sample (which is
+        what composer's buffer hands out), so it can be taken directly.
+        """
+        updater = self._observation_updater
+        structure = updater._enabled_structure
+        if updater._is_nested or not self._lean:
+            return None
+        for enabled in structure.values():
+            if not (
+                enabled.update_interval == observation_updater.DEFAULT_UPDATE_INTERVAL
+                and enabled.delay == observation_updater.DEFAULT_DELAY
+                and enabled.buffer_size == 1
+                and not enabled.buffer._has_buffer_dim
+                and enabled.observable.aggregator is None
+            ):
+                return None
+        return type(structure), [(k, e.observation_callable) for k, e in structure.items()]
+
     def step(self, action):  # noqa: D102
-        if not (self._lean and self._quiet_substeps):
+        if self._direct is None:
             if self._lean:
                 with self._physics.check_invalid_state():
                     return super().step(action)
@@ -66,9 +86,8 @@ class SoccerEnvironment(composer.Environment):
             self._reset_next_step = False
             return self.reset()
         task, proxy, random_state = self._task, self._physics_proxy, self._random_state
-        hooks, updater = self._hooks, self._observation_updater
+        hooks = self._hooks
         hooks.before_step(proxy, action, random_state)
-        updater.prepare_for_next_control_step()
         model, data = self._raw
         divergent = False
         try:
@@ -82,10 +101,9 @@ class SoccerEnvironment(composer.Environment):
                 raise
             logging.warning(error)
             divergent = True
-        # The updates composer makes between substeps find nothing scheduled: only count them.
-        updater._step_counter += self._n_sub_steps - 1
         hooks.after_step(proxy, random_state)
-        updater.update()
+        kind, sources = self._direct
+        observation = kind((name, np.array(sample())) for name, sample in sources)
         if divergent:
             reward, discount, terminating = 0.0, 0.0, True
         else:
@@ -94,7 +112,6 @@ class SoccerEnvironment(composer.Environment):
             terminating = (
                 task.should_terminate_episode(proxy) or self._physics.time() >= self._time_limit
             )
-        observation = updater.get_observation()
         if not terminating:
             return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
         self._reset_next_step = True

@@ -265,8 +265,18 @@ class SoccerTask(composer.Task):
         model = physics.model.ptr
         self._data = physics.data.ptr
         self._car_qpos = model.jnt_qposadr[physics.bind(composer_freejoint(self._car)).element_id]
-        self._steer_ids = physics.bind(self._car.steer_actuators).element_id
-        self._drive_ids = physics.bind(self._car.drive_actuators).element_id
+        steer_ids = physics.bind(self._car.steer_actuators).element_id
+        drive_ids = physics.bind(self._car.drive_actuators).element_id
+        # Each primitive's actuator controls, worked out once: front wheels steer, rear
+        # wheels steer opposite, every wheel drives at the rim speed.
+        s = self.settings
+        self._car_ctrl_ids = np.concatenate([steer_ids, drive_ids])
+        rows = []
+        for primitive in PRIMITIVES:
+            steer = s.steer_angle * primitive.steer
+            drive = primitive.drive * s.forward_speed / self._car.wheel_radius
+            rows.append([steer, steer, -steer, -steer] + [drive] * len(drive_ids))
+        self._primitive_ctrl = np.array(rows)
         if self._ball is not None:
             joint = physics.bind(composer_freejoint(self._ball)).element_id
             self._ball_qpos = model.jnt_qposadr[joint]
@@ -342,12 +352,7 @@ class SoccerTask(composer.Task):
         self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
 
     def before_step(self, physics, action, random_state) -> None:  # noqa: D102
-        s = self.settings
-        primitive = PRIMITIVES[int(action)]
-        steer = s.steer_angle * primitive.steer
-        ctrl = self._data.ctrl
-        ctrl[self._steer_ids] = (steer, steer, -steer, -steer)
-        ctrl[self._drive_ids] = primitive.drive * s.forward_speed / self._car.wheel_radius
+        self._data.ctrl[self._car_ctrl_ids] = self._primitive_ctrl[int(action)]
         if self._keeper is not None:
             self._keeper_step(random_state)
         self._since_collision += 1
@@ -359,7 +364,8 @@ class SoccerTask(composer.Task):
         pose = tuple(qpos[self._keeper_qpos].tolist())
         c = self._car_qpos
         car = tuple(qpos[c : c + 2].tolist())
-        draw = random_state.uniform()  # drawn every step: the stream does not depend on views
+        # = uniform(), drawn every step: the stream does not depend on what the keeper sees.
+        draw = random_state.random_sample()
         self.keeper_sees_car = keeper_rule.sees(pose, car, ks)
         self.keeper_chasing = (
             not ks.stationary and self.keeper_sees_car and draw < ks.chase_probability

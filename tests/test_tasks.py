@@ -226,9 +226,10 @@ def test_lean_environment_matches_composer_bit_for_bit():
 
     lean_env, lean = trajectory(modsoccer.tasks.environment.SoccerEnvironment)
     _, plain = trajectory(composer.Environment)
-    assert lean_env._lean and lean_env._quiet_substeps  # the fast path was taken
+    assert lean_env._lean and lean_env._direct is not None  # the fast path was taken
     assert sum(ts.last() for ts in plain) >= 2
     for a, b in zip(lean, plain, strict=True):
         assert (a.step_type, a.reward, a.discount) == (b.step_type, b.reward, b.discount)
         for key in a.observation:
-            assert a.observation[key].tobytes() == b.observation[key].tobytes(), key
+            x, y = a.observation[key], b.observation[key]
+            assert (x.dtype, x.shape, x.tobytes()) == (y.dtype, y.shape, y.tobytes()), key
