@@ -59,12 +59,23 @@ def _record_controls(env, actions: np.ndarray) -> list[tuple[np.ndarray, np.ndar
     return episodes
 
 
-def _replay_rate(physics, episodes, substeps: int, repeats: int) -> float:
-    """Best control steps/s of physics alone (``physics.step``) replaying recorded controls:
-    the physics of the very trajectory a loop drives, contacts and all, with no Python around
-    it but the actuator writes. Episode starts are set untimed.
+def _replay_rate(physics, episodes, substeps: int, repeats: int, raw: bool = False) -> float:
+    """Best control steps/s of physics alone replaying recorded controls: the physics of the
+    very trajectory a loop drives, contacts and all, with no Python around it but the actuator
+    writes. Episode starts are set untimed.
+
+    Args:
+        physics: The environment's physics.
+        episodes: From :func:`_record_controls`.
+        substeps: Physics steps a control step.
+        repeats: Replays; the best is kept.
+        raw: Step with MuJoCo's own ``mj_step2`` + ``mj_step1`` instead of dm_control's
+            ``physics.step`` (which checks for divergence every substep).
     """
-    ctrl = physics.data.ptr.ctrl
+    import mujoco
+
+    model, data = physics.model.ptr, physics.data.ptr
+    ctrl = data.ctrl
     count = sum(len(c) for _, c in episodes)
     best = float("inf")
     for _ in range(repeats):
@@ -75,8 +86,13 @@ def _replay_rate(physics, episodes, substeps: int, repeats: int) -> float:
             start = time.perf_counter()
             for c in ctrls:
                 ctrl[:] = c
-                for _ in range(substeps):
-                    physics.step()
+                if raw:
+                    for _ in range(substeps):
+                        mujoco.mj_step2(model, data)
+                        mujoco.mj_step1(model, data)
+                else:
+                    for _ in range(substeps):
+                        physics.step()
             total += time.perf_counter() - start
         best = min(best, total)
     return count / best
@@ -106,6 +122,8 @@ def bench_world(steps: int = 300, repeats: int = 3) -> dict:
     # The physics the learner loops ride on: their own random rollout, car driving.
     episodes = _record_controls(env, _rollout_actions(_loop_steps(steps)))
     result["physics_steps_per_s"] = _replay_rate(physics, episodes, substeps, repeats)
+    # The same with bare MuJoCo calls: the floor under any dm_control loop.
+    result["physics_raw_steps_per_s"] = _replay_rate(physics, episodes, substeps, repeats, True)
     env.reset()
 
     settings = env.task.settings
@@ -196,6 +214,9 @@ def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | No
     if "projected_loop_steps_per_s" in out and "physics_steps_per_s" in out:
         out["projected_over_physics"] = (
             out["projected_loop_steps_per_s"] / out["physics_steps_per_s"]
+        )
+        out["projected_over_raw_physics"] = (
+            out["projected_loop_steps_per_s"] / out["physics_raw_steps_per_s"]
         )
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items()}
 

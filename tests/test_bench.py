@@ -1,0 +1,63 @@
+"""``modsoccer bench``: the figures it promises, consistent with each other."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import modsoccer
+from modsoccer import bench
+from modsoccer.cli import main
+
+
+def test_bench_json_has_every_figure_and_consistent_ratios(capsys):
+    assert main(["bench", "--steps", "20", "--repeats", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in (
+        "physics_steps_per_s",
+        "physics_raw_steps_per_s",
+        "physics_idle_steps_per_s",
+        "render_ms",
+        "default_render_ms",
+        "env_steps_per_s",
+        "camera_loop_steps_per_s",
+        "projected_loop_steps_per_s",
+    ):
+        assert out[key] > 0, key
+    ratio = out["projected_loop_steps_per_s"] / out["physics_steps_per_s"]
+    assert abs(out["projected_over_physics"] - ratio) < 1e-2
+    assert out["physics_substeps_per_control_step"] == 5
+
+
+def test_bad_bench_arguments_exit_2(capsys):
+    assert main(["bench", "--steps", "0"]) == 2
+    assert "--steps and --repeats must be positive" in capsys.readouterr().err
+
+
+def test_physics_replay_follows_the_loops_trajectory():
+    """The recorded controls replayed on the physics give the rollout's own states: the
+    physics reference is the physics of the loop being timed."""
+    env = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
+    actions = bench._rollout_actions(40)
+    episodes = bench._record_controls(env, actions)
+    assert sum(len(c) for _, c in episodes) == 40
+    env.reset()
+    physics = env.physics
+    physics.set_state(episodes[0][0])
+    physics.forward()
+    qpos_after = []
+    for c in episodes[0][1]:
+        physics.data.ctrl[:] = c
+        for _ in range(5):
+            physics.step()
+        qpos_after.append(physics.data.qpos.copy())
+    env2 = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
+    env2.reset()
+    driven = []
+    for a in actions.tolist()[: len(qpos_after)]:
+        env2.step(a)
+        driven.append(env2.physics.data.qpos.copy())
+    q = int(env2.task._car_qpos)
+    car = slice(q, q + 2)  # the car's x, y
+    assert np.allclose(np.array(qpos_after)[:, car], np.array(driven)[:, car], atol=1e-3)
