@@ -28,23 +28,92 @@ _HIGH = np.uint64(0x8080808080808080)  # the top bit of every byte
 # Columns of the item table (int64), one row per solid.
 I_START, I_COUNT, I_LABEL, I_GROUND, I_GEOM, I_CYLINDER, I_BODY, I_EDGES, I_NEDGES = range(9)
 I_UPRIGHT = 9  # a labelled upright cylinder on a moving body: ordered against spheres exactly
-ITEM_INTS = 10
+I_FACES, I_NFACES = 10, 11  # its face planes (none for paint on the ground)
+ITEM_INTS = 12
 # Columns of the item float table: half-sizes, then the static pose (position, row-major
 # rotation) that orders static solids; moving ones read theirs from ``geom_xpos``/``geom_xmat``.
-F_SIZE, F_POS, F_MAT = 0, 3, 6
-ITEM_FLOATS = 15
+# Then a sphere round its points (in their frame), which settles most view tests.
+F_SIZE, F_POS, F_MAT, F_CENTRE, F_RADIUS = 0, 3, 6, 15, 18
+ITEM_FLOATS = 19
 # The int tables, then the float tables, in the order :func:`pack` takes them.
-T_ITEMS, T_EDGES, T_PAIRS, T_SPHERES, T_SETTINGS = range(5)
-T_ITEMS_F, T_POINTS, T_PAIRS_F, T_SPHERES_F, T_CAMERA = range(5, 10)
-TABLES = 10
-# Settings (ints): camera id, number of object classes (labels 1 ..), and vision's limits.
+T_ITEMS, T_EDGES, T_PAIRS, T_SPHERES, T_SETTINGS, T_LAYOUT = range(6)
+T_ITEMS_F, T_POINTS, T_PAIRS_F, T_SPHERES_F, T_CAMERA, T_FACES_F = range(6, 12)
+TABLES = 12
+# Settings (ints): camera id, number of object classes (labels 1 ..), vision's limits, the
+# image size, and the sizes of the mjData arrays the frame reads.
 S_CAMERA, S_CLASSES, S_MIN_COMPONENT, S_MIN_BLOB, S_EDGE_COLUMNS = range(5)
+S_HEIGHT, S_WIDTH, S_BODIES, S_GEOMS, S_CAMERAS = range(5, 10)
 # Camera (floats): focal length, principal point, half-view tangents, near plane, and the
 # scale of a sphere's outline polygon.
 C_F, C_CX, C_CY, C_TX, C_TY, C_NEAR, C_SPHERE_SCALE = range(7)
 # Columns of the feature rows, one row per label (row 0 unused).
 O_DRAWN, O_SEEN, O_CX, O_CY, O_AREA, O_X, O_Y, O_W, O_H, O_LEFT, O_RIGHT = range(11)
 FEATURES = 11
+# The work array's header: where each mjData array starts in the frame's block.
+W_XPOS, W_XMAT, W_GEOM_XPOS, W_GEOM_XMAT, W_CAM_XPOS, W_CAM_XMAT = range(6)
+W_HEADER = 8
+# The layout table: where each of the frame's buffers starts in the work array, its size,
+# and the largest polygon (points) and face count of any solid.
+(L_IMG, L_FEAT, L_CLIP, L_OUTLINE, L_OUTLINED, L_VISIBLE, L_CROSSING, L_KEYED, L_DIST) = range(9)
+L_ORDER, L_KEYS, L_IDS, L_FRONT, L_AFTER, L_POLYGONS, L_ROWS, L_BOXES, L_MEASURE = range(9, 18)
+L_SIZE, L_MOST, L_FACES = range(18, 21)
+LAYOUT = 21
+
+
+def layout(
+    height: int,
+    width: int,
+    labels: int,
+    points: int,
+    items: int,
+    spheres: int,
+    most: int,
+    faces: int,
+) -> np.ndarray:
+    """The layout table (``L_`` columns) of the work array of a frame.
+
+    Args:
+        height: Image rows.
+        width: Image columns.
+        labels: Feature rows (labels ``0 ..``).
+        points: Rows of the points table.
+        items: Solids (rows of the item table).
+        spheres: Spheres.
+        most: The most points any polygon of the frame may have.
+        faces: The most faces of any solid.
+
+    Returns:
+        One row of int64s; the work array needs ``row[L_SIZE]`` of them.
+    """
+    most = max(most, 2 * CIRCLE_POINTS)
+    runs = height * (width // 2 + 2)  # run-length labelling: at most 9 numbers per run
+    sizes = [
+        (L_IMG, -(-height * width // 8)),
+        (L_FEAT, labels * FEATURES),
+        (L_CLIP, 3 * points),
+        (L_OUTLINE, points),
+        (L_OUTLINED, items),
+        (L_VISIBLE, items),
+        (L_CROSSING, items),
+        (L_KEYED, items),
+        (L_DIST, items),
+        (L_ORDER, items + spheres),
+        (L_KEYS, items + spheres),
+        (L_IDS, items + spheres),
+        (L_FRONT, faces),
+        (L_AFTER, most),
+        (L_POLYGONS, 4 * most + 4 * (2 * most + 2) + most),
+        (L_ROWS, 4 * height),
+        (L_BOXES, 4 * labels),
+        (L_MEASURE, 9 * runs + height + 2),
+    ]
+    row = np.zeros((1, LAYOUT), np.int64)
+    offset = W_HEADER
+    for column, size in sizes:
+        row[0, column] = offset
+        offset += size
+    row[0, L_SIZE], row[0, L_MOST], row[0, L_FACES] = offset, most, faces
+    return row
 
 
 def pack(ints: list[np.ndarray], floats: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -80,27 +149,7 @@ def _table(flat, header, k):
 
 # ---------------------------------------------------------------------------- polygons
 @numba.njit(cache=True)
-def _cycle_by_x(px, py, s, k, out, o):
-    """Write the points ``s .. s + k`` of a convex polygon in order, sorted by x, to
-    ``out[o:]``: from the leftmost one its two chains run rightwards, so a merge sorts them.
-    """
-    first = s
-    for i in range(s + 1, s + k):
-        if px[i] < px[first] or (px[i] == px[first] and py[i] < py[first]):
-            first = i
-    out[o] = first
-    ahead, back = (first - s + 1) % k, (first - s - 1) % k
-    for t in range(1, k):
-        if px[s + ahead] <= px[s + back]:
-            out[o + t] = s + ahead
-            ahead = (ahead + 1) % k
-        else:
-            out[o + t] = s + back
-            back = (back - 1) % k
-
-
-@numba.njit(cache=True)
-def _hull(px, py, n, rings, hx, hy, order):
+def _hull(px, py, n, hx, hy, order):
     """Convex hull (Andrew's monotone chain) of ``n`` points; writes it, in order, to
     ``hx``/``hy`` (room for ``2 * n + 1`` points) and returns its size.
 
@@ -108,28 +157,12 @@ def _hull(px, py, n, rings, hx, hy, order):
         px: Point x coordinates.
         py: Point y coordinates.
         n: Number of points.
-        rings: 2 when the points are two convex polygons in order, of ``n // 2`` points each
-            (a cylinder's end circles, all in front of the camera); they are then sorted in
-            linear time. 0 otherwise.
         hx: Hull x coordinates, written.
         hy: Hull y coordinates, written.
-        order: Scratch for ``2 * n`` indices.
+        order: Scratch for ``n`` indices.
     """
-    if rings == 2:
-        k = n // 2
-        _cycle_by_x(px, py, 0, k, order, n)
-        _cycle_by_x(px, py, k, k, order, n + k)
-        a, b = n, n + k
-        for t in range(n):
-            if b == n + n or (a < n + k and px[order[a]] <= px[order[b]]):
-                order[t] = order[a]
-                a += 1
-            else:
-                order[t] = order[b]
-                b += 1
-    else:
-        for i in range(n):
-            order[i] = i
+    for i in range(n):
+        order[i] = i
     # Insertion sort by (x, y): linear on nearly sorted input.
     for i in range(1, n):
         o = order[i]
@@ -246,7 +279,7 @@ def fill_hull(img, points, label):
     for i in range(n):
         px[i], py[i] = np.float32(points[i, 0]), np.float32(points[i, 1])
     hx, hy = np.empty(2 * n + 2), np.empty(2 * n + 2)
-    m = _hull(px, py, n, 0, hx, hy, np.empty(2 * n, np.int64))
+    m = _hull(px, py, n, hx, hy, np.empty(n, np.int64))
     rows = img.shape[0]
     lo, hi = np.empty(rows), np.empty(rows)
     box = np.zeros(4, np.int64)
@@ -373,7 +406,7 @@ def _measure(img, label, box, settings, work, out):
         label: The label to measure.
         box: Rows and columns (min, max) that hold all its pixels.
         settings: The settings table (vision's limits).
-        work: Scratch, at least ``8 * H * (W // 2 + 2) + H + 2`` int64s for an (H, W) image.
+        work: Scratch, at least ``9 * H * (W // 2 + 2) + H + 2`` int64s for an (H, W) image.
         out: The feature row (``O_`` columns) to write.
     """
     r0, r1, c0, c1 = box[0], box[1], box[2], box[3]
@@ -470,7 +503,7 @@ def _measure(img, label, box, settings, work, out):
         sumy[root] += (row[i] - oy) * length
         key[root] = min(key[root], block)
     # Kept pieces, in OpenCV's label order.
-    kept = np.empty(pieces, np.int64)
+    kept = work[8 * cap + r1 - r0 + 2 : 8 * cap + r1 - r0 + 2 + pieces]
     count = total = 0
     for i in range(n):
         if parent[i] == i and area[i] >= settings[S_MIN_COMPONENT]:
@@ -530,83 +563,221 @@ def _distance(rx, ry, rz, mat, size, cylinder):
 
 
 @numba.njit(cache=True)
-def frame(xpos, xmat, geom_xpos, geom_xmat, cam_xpos, cam_xmat, itab, ftab, img, feat, work):
-    """Rasterise one frame's label image into ``img`` and measure each class into ``feat``.
+def _silhouette(i, items, edges, faces_f, eye, front, after, out):
+    """The outline of a convex solid seen from ``eye`` (in the solid's frame): the loop of its
+    edges between a face turned towards the eye and one turned away, as vertex indices.
+
+    Its vertices, projected, are the corners of the convex hull of all projected vertices
+    when the whole solid lies in front of the camera, in order around it: no hull to build,
+    and only these vertices to project.
 
     Args:
-        xpos: ``mjData.xpos``.
-        xmat: ``mjData.xmat``.
-        geom_xpos: ``mjData.geom_xpos``.
-        geom_xmat: ``mjData.geom_xmat``.
-        cam_xpos: ``mjData.cam_xpos``.
-        cam_xmat: ``mjData.cam_xmat``.
+        i: The item (row of ``items``).
+        items: The item table.
+        edges: The edge table: ``(a, b, left face, right face)``, ``a`` to ``b`` running
+            anticlockwise round the left face seen from outside.
+        faces_f: Face planes, ``(normal, offset)``: outward normals.
+        eye: The camera's position in the solid's frame.
+        front: Scratch, a flag per face.
+        after: Scratch, the next vertex along the outline, per vertex.
+        out: The outline's vertex indices (into the solid's points), written.
+
+    Returns:
+        The number of outline vertices, or 0 when the edges do not close one loop (the eye
+        inside the solid or on its boundary).
+    """
+    f0 = items[i, I_FACES]
+    for k in range(items[i, I_NFACES]):
+        nx, ny, nz, offset = (
+            faces_f[f0 + k, 0],
+            faces_f[f0 + k, 1],
+            faces_f[f0 + k, 2],
+            faces_f[f0 + k, 3],
+        )
+        front[k] = nx * eye[0] + ny * eye[1] + nz * eye[2] > offset
+    count, first = 0, -1
+    e0 = items[i, I_EDGES]
+    for e in range(e0, e0 + items[i, I_NEDGES]):
+        left, right = front[edges[e, 2] - f0], front[edges[e, 3] - f0]
+        if left != right:
+            # Seen from outside the faces turned towards the eye, the loop runs anticlockwise.
+            a, b = (edges[e, 0], edges[e, 1]) if left else (edges[e, 1], edges[e, 0])
+            after[a] = b
+            first = a
+            count += 1
+    if count < 3:
+        return 0
+    v = first
+    for t in range(count):
+        out[t] = v
+        v = after[v]
+        if v == first:
+            return count if t == count - 1 else 0
+    return 0
+
+
+@numba.njit(cache=True)
+def _body_point(p0, p1, p2, bm, bo):
+    """A point in a body's frame, in the world frame."""
+    return (
+        bm[0] * p0 + bm[1] * p1 + bm[2] * p2 + bo[0],
+        bm[3] * p0 + bm[4] * p1 + bm[5] * p2 + bo[1],
+        bm[6] * p0 + bm[7] * p1 + bm[8] * p2 + bo[2],
+    )
+
+
+@numba.njit(cache=True)
+def _block_table(block, offset, rows, cols):
+    """An mjData array, as a 2-D view of the block that holds it."""
+    return block[offset : offset + rows * cols].reshape((rows, cols))
+
+
+@numba.njit(cache=True)
+def frame(block, itab, ftab, work):
+    """Rasterise one frame's label image and measure each class.
+
+    Args:
+        block: The ``mjData`` arrays the frame reads (``xpos``, ``xmat``, ``geom_xpos``,
+            ``geom_xmat``, ``cam_xpos``, ``cam_xmat``), each at the offset that ``work``'s
+            header gives: one contiguous span of mjData's buffer, so one argument.
         itab: Packed int tables (:func:`pack`).
         ftab: Packed float tables.
-        img: (H, W) uint8 label image, overwritten.
-        feat: (labels, FEATURES) float64, overwritten: per label (row), whether an outline
-            was drawn and the blob's features.
-        work: int64 scratch (see :func:`_measure`); float scratch is carved from its tail.
+        work: int64 scratch, laid out by the layout table (:func:`layout`): its header, the
+            (H, W) uint8 label image and the (labels, FEATURES) float64 feature rows (per
+            label, whether an outline was drawn and the blob's features), which the caller
+            reads, then the frame's buffers, so that a frame allocates nothing.
     """
     items = _table(itab, itab, T_ITEMS)
     edges = _table(itab, itab, T_EDGES)
     pairs = _table(itab, itab, T_PAIRS)
     spheres = _table(itab, itab, T_SPHERES)
     settings = _table(itab, itab, T_SETTINGS)[0]
+    lay = _table(itab, itab, T_LAYOUT)[0]
     items_f = _table(ftab, itab, T_ITEMS_F)
     points = _table(ftab, itab, T_POINTS)
     pairs_f = _table(ftab, itab, T_PAIRS_F)
     spheres_f = _table(ftab, itab, T_SPHERES_F)
     camera = _table(ftab, itab, T_CAMERA)[0]
-    height, width = img.shape
-    n_items, n_spheres = items.shape[0], spheres.shape[0]
+    faces_f = _table(ftab, itab, T_FACES_F)
+    n_bodies, n_geoms, n_cams = settings[S_BODIES], settings[S_GEOMS], settings[S_CAMERAS]
+    xpos = _block_table(block, work[W_XPOS], n_bodies, 3)
+    xmat = _block_table(block, work[W_XMAT], n_bodies, 9)
+    geom_xpos = _block_table(block, work[W_GEOM_XPOS], n_geoms, 3)
+    geom_xmat = _block_table(block, work[W_GEOM_XMAT], n_geoms, 9)
+    cam_xpos = _block_table(block, work[W_CAM_XPOS], n_cams, 3)
+    cam_xmat = _block_table(block, work[W_CAM_XMAT], n_cams, 9)
+
+    height, width, labels = settings[S_HEIGHT], settings[S_WIDTH], settings[S_CLASSES] + 2
+    n_items, n_spheres, n_points = items.shape[0], spheres.shape[0], points.shape[0]
+    most, n_faces = lay[L_MOST], lay[L_FACES]
+    img = work[lay[L_IMG] : lay[L_IMG] + lay[L_FEAT] - lay[L_IMG]].view(np.uint8)
+    img = img[: height * width].reshape((height, width))
+    feat = work[lay[L_FEAT] : lay[L_FEAT] + labels * FEATURES].view(np.float64)
+    feat = feat.reshape((labels, FEATURES))
+    clip = work[lay[L_CLIP] : lay[L_CLIP] + 3 * n_points].view(np.float64)
+    clip = clip.reshape((n_points, 3))
+    outline = work[lay[L_OUTLINE] : lay[L_OUTLINE] + n_points]
+    outlined = work[lay[L_OUTLINED] : lay[L_OUTLINED] + n_items]
+    visible = work[lay[L_VISIBLE] : lay[L_VISIBLE] + n_items]
+    crossing = work[lay[L_CROSSING] : lay[L_CROSSING] + n_items]
+    keyed = work[lay[L_KEYED] : lay[L_KEYED] + n_items]
+    dist = work[lay[L_DIST] : lay[L_DIST] + n_items].view(np.float64)
+    n_all = n_items + n_spheres
+    order = work[lay[L_ORDER] : lay[L_ORDER] + n_all]  # items; -1 - k for sphere k
+    keys = work[lay[L_KEYS] : lay[L_KEYS] + n_all].view(np.float64)
+    ids = work[lay[L_IDS] : lay[L_IDS] + n_all]
+    front = work[lay[L_FRONT] : lay[L_FRONT] + n_faces]
+    after = work[lay[L_AFTER] : lay[L_AFTER] + most]
+    o = lay[L_POLYGONS]
+    px, py = work[o : o + most].view(np.float64), work[o + most : o + 2 * most].view(np.float64)
+    qx = work[o + 2 * most : o + 3 * most].view(np.float64)
+    qy = work[o + 3 * most : o + 4 * most].view(np.float64)
+    o, big = o + 4 * most, 2 * most + 2
+    ox, oy = work[o : o + big].view(np.float64), work[o + big : o + 2 * big].view(np.float64)
+    hx = work[o + 2 * big : o + 3 * big].view(np.float64)
+    hy = work[o + 3 * big : o + 4 * big].view(np.float64)
+    sort = work[o + 4 * big : o + 4 * big + most]
+    o = lay[L_ROWS]
+    lo, hi = (
+        work[o : o + height].view(np.float64),
+        work[o + height : o + 2 * height].view(np.float64),
+    )
+    hlo = work[o + 2 * height : o + 3 * height].view(np.float64)
+    hhi = work[o + 3 * height : o + 4 * height].view(np.float64)
+    boxes = work[lay[L_BOXES] : lay[L_BOXES] + 4 * labels].reshape((labels, 4))
+    scratch = work[lay[L_MEASURE] :]
+
     cam, rot = cam_xpos[settings[S_CAMERA]], cam_xmat[settings[S_CAMERA]]
-    f, near = camera[C_F], camera[C_NEAR]
+    f, near, tx, ty = camera[C_F], camera[C_NEAR], camera[C_TX], camera[C_TY]
+    side_x, side_y = math.sqrt(1 + tx * tx), math.sqrt(1 + ty * ty)
     img[:] = 0
     feat[:] = 0.0
 
-    # Every vertex to homogeneous pixel coordinates (u * d, v * d, d). Out of view: all its
-    # vertices beyond one side plane of the view, or before the near plane. Crossing: some
-    # vertex lies before the near plane.
-    clip = np.empty((points.shape[0], 3))
-    visible = np.zeros(n_items, np.bool_)
-    crossing = np.zeros(n_items, np.bool_)
+    # Each solid's vertices to homogeneous pixel coordinates (u * d, v * d, d). Out of view:
+    # all its vertices beyond one side plane of the view, or before the near plane. Crossing:
+    # some vertex lies before the near plane. A bounding sphere settles most solids: wholly
+    # out of view, or wholly in front of the near plane, when only the outline's vertices
+    # matter (the hull's corners, hence also what decides the side planes).
     for i in range(n_items):
+        visible[i], crossing[i], outlined[i] = False, False, 0
         body = items[i, I_BODY]
-        left = right = up = down = deep = -np.inf
-        for j in range(items[i, I_START], items[i, I_START] + items[i, I_COUNT]):
-            p0, p1, p2 = points[j, 0], points[j, 1], points[j, 2]
-            if body >= 0:  # moving: the vertex is in its body's frame
+        c0, c1, c2 = items_f[i, F_CENTRE], items_f[i, F_CENTRE + 1], items_f[i, F_CENTRE + 2]
+        if body >= 0:  # moving: its points are in its body's frame
+            bm, bo = xmat[body], xpos[body]
+            c0, c1, c2 = _body_point(c0, c1, c2, bm, bo)
+        x, y, z = _to_camera(c0, c1, c2, cam, rot)
+        d, radius = -z, items_f[i, F_RADIUS]
+        if (
+            d + radius < near
+            or x + tx * d + radius * side_x < 0
+            or tx * d - x + radius * side_x < 0
+            or y + ty * d + radius * side_y < 0
+            or ty * d - y + radius * side_y < 0
+        ):
+            continue
+        s, count = items[i, I_START], items[i, I_COUNT]
+        whole = d - radius >= near and items[i, I_NFACES] > 0
+        if items[i, I_NFACES] > 0:
+            rx, ry, rz = cam[0], cam[1], cam[2]
+            if body >= 0:  # the eye in the body's frame
                 bm, bo = xmat[body], xpos[body]
-                p0, p1, p2 = (
-                    bm[0] * p0 + bm[1] * p1 + bm[2] * p2 + bo[0],
-                    bm[3] * p0 + bm[4] * p1 + bm[5] * p2 + bo[1],
-                    bm[6] * p0 + bm[7] * p1 + bm[8] * p2 + bo[2],
+                rx, ry, rz = rx - bo[0], ry - bo[1], rz - bo[2]
+                rx, ry, rz = (
+                    bm[0] * rx + bm[3] * ry + bm[6] * rz,
+                    bm[1] * rx + bm[4] * ry + bm[7] * rz,
+                    bm[2] * rx + bm[5] * ry + bm[8] * rz,
                 )
+            eye = (rx, ry, rz)
+            outlined[i] = _silhouette(i, items, edges, faces_f, eye, front, after, outline[s:])
+            whole = whole and outlined[i] > 0
+        left = right = up = down = deep = -np.inf
+        n = outlined[i] if whole else count
+        for t in range(n):
+            j = s + outline[s + t] if whole else s + t
+            p0, p1, p2 = points[j, 0], points[j, 1], points[j, 2]
+            if body >= 0:
+                p0, p1, p2 = _body_point(p0, p1, p2, xmat[body], xpos[body])
             x, y, z = _to_camera(p0, p1, p2, cam, rot)
             d = -z
             clip[j, 0] = f * x + camera[C_CX] * d
             clip[j, 1] = -f * y + camera[C_CY] * d
             clip[j, 2] = d
-            left, right = max(left, x + camera[C_TX] * d), max(right, camera[C_TX] * d - x)
-            up, down = max(up, y + camera[C_TY] * d), max(down, camera[C_TY] * d - y)
+            left, right = max(left, x + tx * d), max(right, tx * d - x)
+            up, down = max(up, y + ty * d), max(down, ty * d - y)
             deep = max(deep, d - near)
             crossing[i] |= d < near
         visible[i] = min(min(left, right), min(min(up, down), deep)) >= 0
 
     # Painting order: paint on the ground first, then the rest far to near by the distance
     # from the camera to their nearest point.
-    order = np.empty(n_items + n_spheres, np.int64)  # items; -1 - k for sphere k
     n_order = 0
     for i in range(n_items):
         if visible[i] and items[i, I_GROUND]:
             order[n_order] = i
             n_order += 1
-    keys = np.empty(n_items + n_spheres)
-    ids = np.empty(n_items + n_spheres, np.int64)
-    dist = np.empty(n_items)
-    keyed = np.zeros(n_items, np.bool_)
     n_keys = 0
     for i in range(n_items):
+        keyed[i] = False
         if not visible[i] or items[i, I_GROUND]:
             continue
         g = items[i, I_GEOM]
@@ -667,16 +838,6 @@ def frame(xpos, xmat, geom_xpos, geom_xmat, cam_xpos, cam_xmat, itab, ftab, img,
     n_order += n_keys
 
     # Fill, far to near: each outline's covered pixels take its label.
-    most = 2 * CIRCLE_POINTS
-    for i in range(n_items):
-        most = max(most, items[i, I_COUNT] + items[i, I_NEDGES])
-    px, py, qx, qy = np.empty(most), np.empty(most), np.empty(most), np.empty(most)
-    ox, oy = np.empty(2 * most + 2), np.empty(2 * most + 2)
-    hx, hy = np.empty(2 * most + 2), np.empty(2 * most + 2)
-    sort = np.empty(2 * most, np.int64)
-    lo, hi, hlo, hhi = np.empty(height), np.empty(height), np.empty(height), np.empty(height)
-    labels = feat.shape[0]
-    boxes = np.empty((labels, 4), np.int64)
     boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3] = height, -1, width, -1
     for t in range(n_order):
         index = order[t]
@@ -695,12 +856,15 @@ def frame(xpos, xmat, geom_xpos, geom_xmat, cam_xpos, cam_xmat, itab, ftab, img,
             ground = items[index, I_GROUND] != 0
             n = 0
             if not crossing[index]:
-                for j in range(s, s + count):
+                # A solid's outline, or paint on the ground (a face): polygons in order.
+                k = outlined[index]
+                for t in range(k if k else count):
+                    j = s + outline[s + t] if k else s + t
                     px[n] = np.float32(clip[j, 0] / clip[j, 2])
                     py[n] = np.float32(clip[j, 1] / clip[j, 2])
                     n += 1
-                # Paint on the ground is a face in order already; solids need their hull.
-                hull = not ground
+                # No outline (the kernel found no loop): the hull of all the vertices.
+                hull = not ground and not k
             elif ground:
                 # Paint under the car: its part in front of the near plane, clipped edge by
                 # edge. The cut itself lies on the ground far below the view.
@@ -742,16 +906,15 @@ def frame(xpos, xmat, geom_xpos, geom_xmat, cam_xpos, cam_xmat, itab, ftab, img,
                         m += 1
                 hull = True
         if hull:
-            rings = 2 if index >= 0 and items[index, I_CYLINDER] and not crossing[index] else 0
-            n = _hull(px, py, n, rings, ox, oy, sort)
+            n = _hull(px, py, n, ox, oy, sort)
         else:
             ox[:n] = px[:n]
             oy[:n] = py[:n]
         if m >= 3:
-            m = _hull(qx, qy, m, 0, hx, hy, sort)
+            m = _hull(qx, qy, m, hx, hy, sort)
         box = boxes[label]
         if _paint(img, label, ox, oy, n, hx, hy, m, lo, hi, hlo, hhi, box):
             feat[label, O_DRAWN] = 1.0
 
     for label in range(1, settings[S_CLASSES] + 1):
-        _measure(img, label, boxes[label], settings, work, feat[label])
+        _measure(img, label, boxes[label], settings, scratch, feat[label])

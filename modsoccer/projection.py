@@ -109,6 +109,56 @@ def _solid_edges(gtype: int, count: int) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def _solid_faces(gtype: int, count: int) -> list[list[int]]:
+    """The faces of a solid's vertex set (as :func:`_box_points` and :func:`_cylinder_points`
+    order it): vertex indices, in order round each face for a cylinder's.
+    """
+    if gtype == _BOX:  # vertex 4 * ix + 2 * iy + iz: each face fixes one of the three bits
+        return [[i for i in range(8) if bool(i & bit) == up] for bit in (4, 2, 1) for up in (0, 1)]
+    n = count // 2
+    sides = [[k, (k + 1) % n, n + (k + 1) % n, n + k] for k in range(n)]
+    return [*sides, list(range(n)), list(range(n, 2 * n))]
+
+
+def _outline_tables(
+    gtype: int, points: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the kernel needs to trace a convex solid's outline: its face planes, and its
+    edges with the faces on either side.
+
+    Args:
+        gtype: The geom type (box or cylinder).
+        points: Its vertices, in the frame they are stored in.
+        a: The edges' first vertices (:func:`_solid_edges`).
+        b: Their second vertices.
+
+    Returns:
+        ``(planes, edges)``: ``(normal, offset)`` per face, outward and unit, and per edge
+        ``(a, b, left, right)`` (faces numbered from 0), turned so that ``a`` to ``b`` runs
+        anticlockwise round the left face seen from outside.
+    """
+    faces = _solid_faces(gtype, len(points))
+    middle = points.mean(axis=0)
+    planes, centres = [], []
+    for face in faces:
+        p = points[face]
+        normal = np.cross(p[1] - p[0], p[2] - p[0])
+        centre = p.mean(axis=0)
+        normal /= np.linalg.norm(normal)
+        if normal @ (centre - middle) < 0:
+            normal = -normal
+        planes.append((*normal, float(normal @ centre)))
+        centres.append(centre)
+    rows = []
+    for i, j in zip(a.tolist(), b.tolist(), strict=True):
+        left, right = (k for k, face in enumerate(faces) if i in face and j in face)
+        n = np.array(planes[left][:3])
+        if np.cross(points[j] - points[i], centres[left] - points[i]) @ n < 0:
+            i, j = j, i
+        rows.append((i, j, left, right))
+    return np.array(planes), np.array(rows, np.int64)
+
+
 def _face_planes(gtype: int, pos: np.ndarray, rot: np.ndarray, size: np.ndarray) -> list:
     """The planes of a solid's flat faces, ``(normal, offset)`` with ``normal . p = offset``,
     outward: a box's six faces, a cylinder's two caps.
@@ -169,11 +219,6 @@ class Projector:
         self.width = int(settings.camera_width)
         self.height = int(settings.camera_height)
         self._camera = self._task.car.camera if camera is None else camera
-        self._labels = np.zeros((self.height, self.width), np.uint8)
-        self._features = np.zeros((OCCLUDER + 1, kernels.FEATURES))
-        # Run-length labelling needs at most 8 numbers per run and one per row.
-        runs = self.height * (self.width // 2 + 2)
-        self._work = np.zeros(8 * runs + self.height + 2, np.int64)
         self._model = None
         self._data = None
         self._compile(physics if physics is not None else env_or_task.physics)
@@ -277,7 +322,7 @@ class Projector:
                         pairs.append((body, first + i, first + j))
                         pair_planes.append((*plane[0], plane[1]))
 
-        rows, rows_f, edges = [], [], []
+        rows, rows_f, edges, planes = [], [], [], []
         start = 0
         for g, label, gtype, ground, body, pts in items:
             a, b = _solid_edges(gtype, len(pts))
@@ -289,18 +334,42 @@ class Projector:
             # Labelled upright moving cylinders (the keeper) are ordered against spheres
             # exactly.
             row[kernels.I_UPRIGHT] = body >= 0 and gtype == _CYLINDER and label != OCCLUDER
+            if ground:  # a face on the carpet, in order: no outline to trace
+                edges += [(i, j, 0, 0) for i, j in zip(a.tolist(), b.tolist(), strict=True)]
+            else:
+                faces, outline_edges = _outline_tables(gtype, pts, a, b)
+                row[kernels.I_FACES], row[kernels.I_NFACES] = len(planes), len(faces)
+                outline_edges[:, 2:] += len(planes)
+                edges += outline_edges.tolist()
+                planes += faces.tolist()
             rows.append(row)
             # What orders the solids: the distance from the camera to their nearest point,
             # computed in each solid's frame. Static solids' frames are fixed.
             size = np.zeros(3)
             size[: min(3, model.geom_size.shape[1])] = model.geom_size[g]
-            rows_f.append(np.concatenate([size, data.geom_xpos[g], data.geom_xmat[g]]))
-            edges += zip(a.tolist(), b.tolist(), strict=True)
+            # A sphere round the points, a little large so that rounding never puts a point
+            # outside it.
+            centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+            radius = float(np.linalg.norm(pts - centre, axis=1).max()) * (1 + 1e-9) + 1e-9
+            rows_f.append(
+                np.concatenate([size, data.geom_xpos[g], data.geom_xmat[g], centre, [radius]])
+            )
             start += len(pts)
+        most = max([len(p) + len(_solid_edges(t, len(p))[0]) for _, _, t, *_, p in items] + [0])
+        self._layout = kernels.layout(
+            self.height,
+            self.width,
+            OCCLUDER + 1,
+            start,
+            len(items),
+            len(spheres),
+            most,
+            max([len(_solid_faces(t, len(p))) for _, _, t, *_, p in items] + [0]),
+        )
         settings = vision.DEFAULT
         ints = [
             np.array(rows, np.int64).reshape(-1, kernels.ITEM_INTS),
-            np.array(edges, np.int64).reshape(-1, 2),
+            np.array(edges, np.int64).reshape(-1, 4),
             np.array(pairs, np.int64).reshape(-1, 3),
             np.array([(g, label) for g, label, _ in spheres], np.int64).reshape(-1, 2),
             np.array(
@@ -311,9 +380,15 @@ class Projector:
                         settings.min_component_area,
                         settings.min_blob_area,
                         settings.edge_columns,
+                        self.height,
+                        self.width,
+                        model.nbody,
+                        model.ngeom,
+                        model.ncam,
                     ]
                 ]
             ),
+            self._layout,
         ]
         floats = [
             np.array(rows_f).reshape(-1, kernels.ITEM_FLOATS),
@@ -321,8 +396,16 @@ class Projector:
             np.array(pair_planes).reshape(-1, 4),
             np.array([[r] for *_, r in spheres]).reshape(-1, 1),
             self._camera_row,
+            np.array(planes).reshape(-1, 4),
         ]
         self._itab, self._ftab = kernels.pack(ints, floats)
+        # The frame's scratch, with the label image and the feature rows it writes in front.
+        lay = self._layout[0]
+        self._work = np.zeros(lay[kernels.L_SIZE], np.int64)
+        img = self._work[lay[kernels.L_IMG] : lay[kernels.L_FEAT]].view(np.uint8)
+        self._labels = img[: self.height * self.width].reshape(self.height, self.width)
+        feat = self._work[lay[kernels.L_FEAT] : lay[kernels.L_CLIP]].view(np.float64)
+        self._features = feat.reshape(OCCLUDER + 1, kernels.FEATURES)
         self._data = None  # the mjData views are rebound at the next frame
 
     # ----------------------------------------------------------------- per frame
@@ -363,23 +446,54 @@ class Projector:
         if data is not self._data:
             if physics.model.ptr is not self._model:
                 self._compile(physics)
-            # The views stay valid as long as this mjData lives.
-            self._data = data
-            self._args = (
-                data.xpos,
-                data.xmat,
-                data.geom_xpos,
-                data.geom_xmat,
-                data.cam_xpos,
-                data.cam_xmat,
-                self._itab,
-                self._ftab,
-                self._labels,
-                self._features,
-                self._work,
-            )
+            self._bind(data)
+        if self._copies:
+            for block, source in self._copies:
+                block[:] = source.ravel()
         kernels.frame(*self._args)
         return self._features
+
+    def _bind(self, data) -> None:
+        """Point the kernel at an mjData's arrays.
+
+        They lie in one buffer, in order: one view spanning them is the kernel's block, and
+        the work header says where each starts (one argument rather than six, which halves
+        the cost of the call). Should the layout ever differ, a private block is filled by
+        copying at every frame.
+        """
+        arrays = (
+            data.xpos,
+            data.xmat,
+            data.geom_xpos,
+            data.geom_xmat,
+            data.cam_xpos,
+            data.cam_xmat,
+        )
+        starts = [a.ctypes.data for a in arrays]
+        base = min(starts)
+        end = max(a.ctypes.data + a.nbytes for a in arrays)
+        shared = all(
+            a.dtype == np.float64 and a.flags.c_contiguous and (s - base) % 8 == 0
+            for a, s in zip(arrays, starts, strict=True)
+        )
+        if shared:
+            first = arrays[starts.index(base)]
+            # The view keeps ``first``, hence the mjData, alive; it never writes.
+            block = np.lib.stride_tricks.as_strided(
+                first, shape=((end - base) // 8,), strides=(8,), writeable=False
+            )
+            offsets = [(s - base) // 8 for s in starts]
+            self._copies = ()
+        else:
+            sizes = [a.size for a in arrays]
+            offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).tolist()
+            block = np.zeros(sum(sizes))
+            self._copies = tuple(
+                (block[o : o + a.size], a) for o, a in zip(offsets, arrays, strict=True)
+            )
+        self._work[kernels.W_XPOS : kernels.W_CAM_XMAT + 1] = offsets
+        self._data = data  # the views stay valid as long as this mjData lives
+        self._args = (block, self._itab, self._ftab, self._work)
 
 
 _BALL, _GOAL, _KEEPER = LABELS["ball"], LABELS["goal"], LABELS["keeper"]

@@ -142,7 +142,7 @@ def test_run_length_measure_equals_vision_on_random_masks(width):
     rng = np.random.default_rng(width)
     s = vision.DEFAULT
     settings = np.array([0, 4, s.min_component_area, s.min_blob_area, s.edge_columns])
-    work = np.zeros(8 * 30 * (width // 2 + 2) + 32, np.int64)
+    work = np.zeros(9 * 30 * (width // 2 + 2) + 32, np.int64)
     for _ in range(100):
         img = (rng.random((30, width)) < rng.random() * 0.6).astype(np.uint8) * 2
         ys, xs = np.nonzero(img)
