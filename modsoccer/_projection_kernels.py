@@ -51,13 +51,14 @@ O_DRAWN, O_SEEN, O_CX, O_CY, O_AREA, O_X, O_Y, O_W, O_H, O_LEFT, O_RIGHT = range
 FEATURES = 11
 # The work array's header: where each mjData array starts in the frame's block.
 W_XPOS, W_XMAT, W_GEOM_XPOS, W_GEOM_XMAT, W_CAM_XPOS, W_CAM_XMAT = range(6)
+W_DRAW = 6  # non-zero: write the label image (the features never need it)
 W_HEADER = 8
 # The layout table: where each of the frame's buffers starts in the work array, its size,
 # and the largest polygon (points) and face count of any solid.
 (L_IMG, L_FEAT, L_CLIP, L_OUTLINE, L_OUTLINED, L_VISIBLE, L_CROSSING, L_KEYED, L_DIST) = range(9)
 L_ORDER, L_KEYS, L_IDS, L_FRONT, L_AFTER, L_POLYGONS, L_ROWS, L_BOXES, L_MEASURE = range(9, 18)
-L_SIZE, L_MOST, L_FACES = range(18, 21)
-LAYOUT = 21
+L_SIZE, L_MOST, L_FACES, L_SPANS, L_SPAN_CAP = range(18, 23)
+LAYOUT = 23
 
 
 def layout(
@@ -87,6 +88,9 @@ def layout(
     """
     most = max(most, 2 * CIRCLE_POINTS)
     runs = height * (width // 2 + 2)  # run-length labelling: at most 9 numbers per run
+    # Each painted span adds at most two to its row (it may split one); holes split the
+    # outline's span in two.
+    span_cap = 4 * (items + spheres) + 2
     sizes = [
         (L_IMG, -(-height * width // 8)),
         (L_FEAT, labels * FEATURES),
@@ -106,6 +110,7 @@ def layout(
         (L_ROWS, 4 * height),
         (L_BOXES, 4 * labels),
         (L_MEASURE, 9 * runs + height + 2),
+        (L_SPANS, height * (1 + 3 * span_cap)),
     ]
     row = np.zeros((1, LAYOUT), np.int64)
     offset = W_HEADER
@@ -113,6 +118,7 @@ def layout(
         row[0, column] = offset
         offset += size
     row[0, L_SIZE], row[0, L_MOST], row[0, L_FACES] = offset, most, faces
+    row[0, L_SPAN_CAP] = span_cap
     return row
 
 
@@ -142,9 +148,9 @@ def pack(ints: list[np.ndarray], floats: list[np.ndarray]) -> tuple[np.ndarray, 
 
 @numba.njit(cache=True)
 def _table(flat, header, k):
-    """Table ``k`` of a packed array, as a 2-D view."""
+    """Table ``k`` of a packed array, flat (row-major)."""
     o, r, c = header[3 * k], header[3 * k + 1], header[3 * k + 2]
-    return flat[o : o + r * c].reshape((r, c))
+    return flat[o : o + r * c]
 
 
 # ---------------------------------------------------------------------------- polygons
@@ -236,14 +242,64 @@ def _columns(lo, hi, width):
 
 
 @numba.njit(cache=True)
-def _paint(img, label, px, py, n, qx, qy, m, lo, hi, hlo, hhi, box):
-    """Colour the pixels whose centres the outline covers and its hole (``m`` points, none
-    when ``m < 3``) does not; grow ``box`` (rows, columns: min, max) by them.
+def _cover(spans, height, cap, r, a, b, label):
+    """Paint columns ``a .. b`` of row ``r`` with ``label`` in the span lists.
+
+    ``spans`` holds each row's count, then per row ``cap`` spans ``(first, last, label)``,
+    sorted and disjoint: the painter's algorithm on a handful of spans per row, where a label
+    image would be written pixel by pixel and scanned again to find the runs.
+    """
+    n = spans[r]
+    base = height + 3 * cap * r
+    i = 0
+    while i < n and spans[base + 3 * i + 1] < a:
+        i += 1
+    j = i
+    while j < n and spans[base + 3 * j] <= b:
+        j += 1
+    # Spans i .. j - 1 meet a .. b: what sticks out on either side stays.
+    left = i < j and spans[base + 3 * i] < a
+    right = i < j and spans[base + 3 * (j - 1) + 1] > b
+    ls, ll = spans[base + 3 * i], spans[base + 3 * i + 2]
+    re, rl = spans[base + 3 * (j - 1) + 1], spans[base + 3 * (j - 1) + 2]
+    k = 1 + left + right
+    shift = k - (j - i)
+    if shift > 0:
+        for t in range(3 * n - 1, 3 * j - 1, -1):
+            spans[base + t + 3 * shift] = spans[base + t]
+    elif shift < 0:
+        for t in range(3 * j, 3 * n):
+            spans[base + t + 3 * shift] = spans[base + t]
+    t = base + 3 * i
+    if left:
+        spans[t], spans[t + 1], spans[t + 2] = ls, a - 1, ll
+        t += 3
+    spans[t], spans[t + 1], spans[t + 2] = a, b, label
+    if right:
+        spans[t + 3], spans[t + 4], spans[t + 5] = b + 1, re, rl
+    spans[r] = n + shift
+
+
+@numba.njit(cache=True)
+def _draw(spans, height, cap, img):
+    """Write the span lists into the label image."""
+    img[:] = 0
+    for r in range(height):
+        base = height + 3 * cap * r
+        for k in range(spans[r]):
+            t = base + 3 * k
+            img[r, spans[t] : spans[t + 1] + 1] = spans[t + 2]
+
+
+@numba.njit(cache=True)
+def _paint(spans, height, width, cap, label, px, py, n, qx, qy, m, lo, hi, hlo, hhi, box):
+    """Cover the pixels whose centres the outline covers and its hole (``m`` points, none
+    when ``m < 3``) does not, in the span lists (:func:`_cover`); grow ``box`` (rows,
+    columns: min, max) by them.
 
     Returns:
         Whether the outline spans a pixel row of the image (it is "drawn").
     """
-    height, width = img.shape
     first, after = _spans(px, py, n, height, lo, hi)
     if first >= after:
         return False
@@ -257,9 +313,9 @@ def _paint(img, label, px, py, n, qx, qy, m, lo, hi, hlo, hhi, box):
             ha, hb = b + 1, b
         end, begin = min(b, ha - 1), max(a, hb + 1)  # the parts left and right of the cut
         if end >= a:
-            img[r, a : end + 1] = label
+            _cover(spans, height, cap, r, a, end, label)
         if b >= begin:
-            img[r, begin : b + 1] = label
+            _cover(spans, height, cap, r, begin, b, label)
         if end >= a or b >= begin:
             box[0], box[1] = min(box[0], r), max(box[1], r)
             box[2], box[3] = min(box[2], a), max(box[3], b)
@@ -280,10 +336,17 @@ def fill_hull(img, points, label):
         px[i], py[i] = np.float32(points[i, 0]), np.float32(points[i, 1])
     hx, hy = np.empty(2 * n + 2), np.empty(2 * n + 2)
     m = _hull(px, py, n, hx, hy, np.empty(n, np.int64))
-    rows = img.shape[0]
+    rows, width = img.shape
     lo, hi = np.empty(rows), np.empty(rows)
     box = np.zeros(4, np.int64)
-    return _paint(img, label, hx, hy, m, hx, hy, 0, lo, hi, lo, hi, box)
+    cap = 2  # one span per row, on an empty image
+    spans = np.zeros(rows + 3 * cap * rows, np.int64)
+    drawn = _paint(spans, rows, width, cap, label, hx, hy, m, hx, hy, 0, lo, hi, lo, hi, box)
+    for r in range(rows):
+        if spans[r]:
+            t = rows + 3 * cap * r
+            img[r, spans[t] : spans[t + 1] + 1] = label
+    return drawn
 
 
 # ------------------------------------------------------------------------------- spheres
@@ -414,18 +477,12 @@ def _measure(img, label, box, settings, work, out):
     if r0 > r1:
         return
     width = img.shape[1]
-    cap = (r1 - r0 + 1) * ((c1 - c0 + 2) // 2 + 1)
+    cap = _run_room(box)
     row, start, end, parent = (
         work[:cap],
         work[cap : 2 * cap],
         work[2 * cap : 3 * cap],
         work[3 * cap : 4 * cap],
-    )
-    area, sumx, sumy, key = (
-        work[4 * cap : 5 * cap],
-        work[5 * cap : 6 * cap],
-        work[6 * cap : 7 * cap],
-        work[7 * cap : 8 * cap],
     )
     first = work[8 * cap : 8 * cap + r1 - r0 + 2]  # each row's first run
     n = 0
@@ -474,6 +531,35 @@ def _measure(img, label, box, settings, work, out):
                 n += 1
             c += 1
     first[r1 - r0 + 1] = n
+    _pieces(n, box, img.shape[0], width, settings, work, out)
+
+
+@numba.njit(cache=True)
+def _run_room(box):
+    """The most runs a label can have in its box: the scratch each run array gets."""
+    return (box[1] - box[0] + 1) * ((box[3] - box[2] + 2) // 2 + 1)
+
+
+@numba.njit(cache=True)
+def _pieces(n, box, height, width, settings, work, out):
+    """The blob features from a label's ``n`` runs, row by row in ``work`` (see
+    :func:`_measure`): pieces, noise, centroid, box and edge heights.
+    """
+    r0, r1, c1 = box[0], box[1], box[3]
+    cap = _run_room(box)
+    row, start, end, parent = (
+        work[:cap],
+        work[cap : 2 * cap],
+        work[2 * cap : 3 * cap],
+        work[3 * cap : 4 * cap],
+    )
+    area, sumx, sumy, key = (
+        work[4 * cap : 5 * cap],
+        work[5 * cap : 6 * cap],
+        work[6 * cap : 7 * cap],
+        work[7 * cap : 8 * cap],
+    )
+    first = work[8 * cap : 8 * cap + r1 - r0 + 2]  # each row's first run
     if n == 0:
         return
     for r in range(r0 + 1, r1 + 1):  # join runs that touch a run on the row above
@@ -517,7 +603,7 @@ def _measure(img, label, box, settings, work, out):
     if count == 0 or total < settings[S_MIN_BLOB]:
         return
     cx = cy = 0.0
-    x0, y0, x1, y1 = width, img.shape[0], -1, -1
+    x0, y0, x1, y1 = width, height, -1, -1
     for t in range(count):
         p = kept[t]
         a = float(area[p])
@@ -543,6 +629,40 @@ def _measure(img, label, box, settings, work, out):
     out[O_X], out[O_Y], out[O_W], out[O_H] = x0, y0, w, y1 - y0 + 1
     out[O_LEFT] = max(lb - lt + 1, 0)
     out[O_RIGHT] = max(rb - rt + 1, 0)
+
+
+@numba.njit(cache=True)
+def _measure_spans(spans, height, width, span_cap, label, box, settings, work, out):
+    """One label's blob features, as :func:`_measure` finds them, from the span lists
+    (:func:`_cover`): each row's runs of the label are its spans, joined where they abut.
+    """
+    r0, r1 = box[0], box[1]
+    out[O_SEEN] = 0.0
+    if r0 > r1:
+        return
+    cap = _run_room(box)
+    row, start, end, parent = (
+        work[:cap],
+        work[cap : 2 * cap],
+        work[2 * cap : 3 * cap],
+        work[3 * cap : 4 * cap],
+    )
+    first = work[8 * cap : 8 * cap + r1 - r0 + 2]
+    n = 0
+    for r in range(r0, r1 + 1):
+        first[r - r0] = n
+        base = height + 3 * span_cap * r
+        for k in range(spans[r]):
+            t = base + 3 * k
+            if spans[t + 2] != label:
+                continue
+            if n > first[r - r0] and end[n - 1] + 1 == spans[t]:
+                end[n - 1] = spans[t + 1]
+            else:
+                row[n], start[n], end[n], parent[n] = r, spans[t], spans[t + 1], n
+                n += 1
+    first[r1 - r0 + 1] = n
+    _pieces(n, box, height, width, settings, work, out)
 
 
 # --------------------------------------------------------------------------------- frame
@@ -586,22 +706,26 @@ def _silhouette(i, items, edges, faces_f, eye, front, after, out):
         The number of outline vertices, or 0 when the edges do not close one loop (the eye
         inside the solid or on its boundary).
     """
-    f0 = items[i, I_FACES]
-    for k in range(items[i, I_NFACES]):
+    f0 = items[i * ITEM_INTS + I_FACES]
+    for k in range(items[i * ITEM_INTS + I_NFACES]):
         nx, ny, nz, offset = (
-            faces_f[f0 + k, 0],
-            faces_f[f0 + k, 1],
-            faces_f[f0 + k, 2],
-            faces_f[f0 + k, 3],
+            faces_f[4 * (f0 + k) + 0],
+            faces_f[4 * (f0 + k) + 1],
+            faces_f[4 * (f0 + k) + 2],
+            faces_f[4 * (f0 + k) + 3],
         )
         front[k] = nx * eye[0] + ny * eye[1] + nz * eye[2] > offset
     count, first = 0, -1
-    e0 = items[i, I_EDGES]
-    for e in range(e0, e0 + items[i, I_NEDGES]):
-        left, right = front[edges[e, 2] - f0], front[edges[e, 3] - f0]
+    e0 = items[i * ITEM_INTS + I_EDGES]
+    for e in range(e0, e0 + items[i * ITEM_INTS + I_NEDGES]):
+        left, right = front[edges[4 * e + 2] - f0], front[edges[4 * e + 3] - f0]
         if left != right:
             # Seen from outside the faces turned towards the eye, the loop runs anticlockwise.
-            a, b = (edges[e, 0], edges[e, 1]) if left else (edges[e, 1], edges[e, 0])
+            a, b = (
+                (edges[4 * e + 0], edges[4 * e + 1])
+                if left
+                else (edges[4 * e + 1], edges[4 * e + 0])
+            )
             after[a] = b
             first = a
             count += 1
@@ -627,12 +751,6 @@ def _body_point(p0, p1, p2, bm, bo):
 
 
 @numba.njit(cache=True)
-def _block_table(block, offset, rows, cols):
-    """An mjData array, as a 2-D view of the block that holds it."""
-    return block[offset : offset + rows * cols].reshape((rows, cols))
-
-
-@numba.njit(cache=True)
 def frame(block, itab, ftab, work):
     """Rasterise one frame's label image and measure each class.
 
@@ -647,70 +765,71 @@ def frame(block, itab, ftab, work):
             label, whether an outline was drawn and the blob's features), which the caller
             reads, then the frame's buffers, so that a frame allocates nothing.
     """
+    # Flat views only: slicing a 1-D array is free, where a reshape or a dtype view costs
+    # tens of nanoseconds each, which over the frame's buffers added up to a microsecond.
     items = _table(itab, itab, T_ITEMS)
     edges = _table(itab, itab, T_EDGES)
     pairs = _table(itab, itab, T_PAIRS)
     spheres = _table(itab, itab, T_SPHERES)
-    settings = _table(itab, itab, T_SETTINGS)[0]
-    lay = _table(itab, itab, T_LAYOUT)[0]
+    settings = _table(itab, itab, T_SETTINGS)
+    lay = _table(itab, itab, T_LAYOUT)
     items_f = _table(ftab, itab, T_ITEMS_F)
     points = _table(ftab, itab, T_POINTS)
     pairs_f = _table(ftab, itab, T_PAIRS_F)
     spheres_f = _table(ftab, itab, T_SPHERES_F)
-    camera = _table(ftab, itab, T_CAMERA)[0]
+    camera = _table(ftab, itab, T_CAMERA)
     faces_f = _table(ftab, itab, T_FACES_F)
     n_bodies, n_geoms, n_cams = settings[S_BODIES], settings[S_GEOMS], settings[S_CAMERAS]
-    xpos = _block_table(block, work[W_XPOS], n_bodies, 3)
-    xmat = _block_table(block, work[W_XMAT], n_bodies, 9)
-    geom_xpos = _block_table(block, work[W_GEOM_XPOS], n_geoms, 3)
-    geom_xmat = _block_table(block, work[W_GEOM_XMAT], n_geoms, 9)
-    cam_xpos = _block_table(block, work[W_CAM_XPOS], n_cams, 3)
-    cam_xmat = _block_table(block, work[W_CAM_XMAT], n_cams, 9)
+    xpos = block[work[W_XPOS] : work[W_XPOS] + 3 * n_bodies]
+    xmat = block[work[W_XMAT] : work[W_XMAT] + 9 * n_bodies]
+    geom_xpos = block[work[W_GEOM_XPOS] : work[W_GEOM_XPOS] + 3 * n_geoms]
+    geom_xmat = block[work[W_GEOM_XMAT] : work[W_GEOM_XMAT] + 9 * n_geoms]
+    cam_xpos = block[work[W_CAM_XPOS] : work[W_CAM_XPOS] + 3 * n_cams]
+    cam_xmat = block[work[W_CAM_XMAT] : work[W_CAM_XMAT] + 9 * n_cams]
 
     height, width, labels = settings[S_HEIGHT], settings[S_WIDTH], settings[S_CLASSES] + 2
-    n_items, n_spheres, n_points = items.shape[0], spheres.shape[0], points.shape[0]
+    n_items, n_points = itab[3 * T_ITEMS + 1], itab[3 * T_POINTS + 1]
+    n_spheres, n_pairs = itab[3 * T_SPHERES + 1], itab[3 * T_PAIRS + 1]
     most, n_faces = lay[L_MOST], lay[L_FACES]
-    img = work[lay[L_IMG] : lay[L_IMG] + lay[L_FEAT] - lay[L_IMG]].view(np.uint8)
-    img = img[: height * width].reshape((height, width))
-    feat = work[lay[L_FEAT] : lay[L_FEAT] + labels * FEATURES].view(np.float64)
-    feat = feat.reshape((labels, FEATURES))
-    clip = work[lay[L_CLIP] : lay[L_CLIP] + 3 * n_points].view(np.float64)
-    clip = clip.reshape((n_points, 3))
+    img = work[lay[L_IMG] : lay[L_FEAT]].view(np.uint8)[: height * width]
+    img = img.reshape((height, width))
+    fw = work.view(np.float64)  # the float buffers
+    feat = fw[lay[L_FEAT] : lay[L_FEAT] + labels * FEATURES]
+    clipx = fw[lay[L_CLIP] : lay[L_CLIP] + n_points]
+    clipy = fw[lay[L_CLIP] + n_points : lay[L_CLIP] + 2 * n_points]
+    clipd = fw[lay[L_CLIP] + 2 * n_points : lay[L_CLIP] + 3 * n_points]
     outline = work[lay[L_OUTLINE] : lay[L_OUTLINE] + n_points]
     outlined = work[lay[L_OUTLINED] : lay[L_OUTLINED] + n_items]
     visible = work[lay[L_VISIBLE] : lay[L_VISIBLE] + n_items]
     crossing = work[lay[L_CROSSING] : lay[L_CROSSING] + n_items]
     keyed = work[lay[L_KEYED] : lay[L_KEYED] + n_items]
-    dist = work[lay[L_DIST] : lay[L_DIST] + n_items].view(np.float64)
+    dist = fw[lay[L_DIST] : lay[L_DIST] + n_items]
     n_all = n_items + n_spheres
     order = work[lay[L_ORDER] : lay[L_ORDER] + n_all]  # items; -1 - k for sphere k
-    keys = work[lay[L_KEYS] : lay[L_KEYS] + n_all].view(np.float64)
+    keys = fw[lay[L_KEYS] : lay[L_KEYS] + n_all]
     ids = work[lay[L_IDS] : lay[L_IDS] + n_all]
     front = work[lay[L_FRONT] : lay[L_FRONT] + n_faces]
     after = work[lay[L_AFTER] : lay[L_AFTER] + most]
     o = lay[L_POLYGONS]
-    px, py = work[o : o + most].view(np.float64), work[o + most : o + 2 * most].view(np.float64)
-    qx = work[o + 2 * most : o + 3 * most].view(np.float64)
-    qy = work[o + 3 * most : o + 4 * most].view(np.float64)
+    px, py = fw[o : o + most], fw[o + most : o + 2 * most]
+    qx, qy = fw[o + 2 * most : o + 3 * most], fw[o + 3 * most : o + 4 * most]
     o, big = o + 4 * most, 2 * most + 2
-    ox, oy = work[o : o + big].view(np.float64), work[o + big : o + 2 * big].view(np.float64)
-    hx = work[o + 2 * big : o + 3 * big].view(np.float64)
-    hy = work[o + 3 * big : o + 4 * big].view(np.float64)
+    ox, oy = fw[o : o + big], fw[o + big : o + 2 * big]
+    hx, hy = fw[o + 2 * big : o + 3 * big], fw[o + 3 * big : o + 4 * big]
     sort = work[o + 4 * big : o + 4 * big + most]
     o = lay[L_ROWS]
-    lo, hi = (
-        work[o : o + height].view(np.float64),
-        work[o + height : o + 2 * height].view(np.float64),
-    )
-    hlo = work[o + 2 * height : o + 3 * height].view(np.float64)
-    hhi = work[o + 3 * height : o + 4 * height].view(np.float64)
-    boxes = work[lay[L_BOXES] : lay[L_BOXES] + 4 * labels].reshape((labels, 4))
-    scratch = work[lay[L_MEASURE] :]
+    lo, hi = fw[o : o + height], fw[o + height : o + 2 * height]
+    hlo, hhi = fw[o + 2 * height : o + 3 * height], fw[o + 3 * height : o + 4 * height]
+    boxes = work[lay[L_BOXES] : lay[L_BOXES] + 4 * labels]
+    scratch = work[lay[L_MEASURE] : lay[L_SPANS]]
+    span_cap = lay[L_SPAN_CAP]
+    spans = work[lay[L_SPANS] : lay[L_SPANS] + height * (1 + 3 * span_cap)]
 
-    cam, rot = cam_xpos[settings[S_CAMERA]], cam_xmat[settings[S_CAMERA]]
+    c = settings[S_CAMERA]
+    cam, rot = cam_xpos[3 * c : 3 * c + 3], cam_xmat[9 * c : 9 * c + 9]
     f, near, tx, ty = camera[C_F], camera[C_NEAR], camera[C_TX], camera[C_TY]
     side_x, side_y = math.sqrt(1 + tx * tx), math.sqrt(1 + ty * ty)
-    img[:] = 0
+    spans[:height] = 0
     feat[:] = 0.0
 
     # Each solid's vertices to homogeneous pixel coordinates (u * d, v * d, d). Out of view:
@@ -720,13 +839,17 @@ def frame(block, itab, ftab, work):
     # matter (the hull's corners, hence also what decides the side planes).
     for i in range(n_items):
         visible[i], crossing[i], outlined[i] = False, False, 0
-        body = items[i, I_BODY]
-        c0, c1, c2 = items_f[i, F_CENTRE], items_f[i, F_CENTRE + 1], items_f[i, F_CENTRE + 2]
+        body = items[i * ITEM_INTS + I_BODY]
+        c0, c1, c2 = (
+            items_f[i * ITEM_FLOATS + F_CENTRE],
+            items_f[i * ITEM_FLOATS + F_CENTRE + 1],
+            items_f[i * ITEM_FLOATS + F_CENTRE + 2],
+        )
         if body >= 0:  # moving: its points are in its body's frame
-            bm, bo = xmat[body], xpos[body]
+            bm, bo = xmat[9 * body : 9 * body + 9], xpos[3 * body : 3 * body + 3]
             c0, c1, c2 = _body_point(c0, c1, c2, bm, bo)
         x, y, z = _to_camera(c0, c1, c2, cam, rot)
-        d, radius = -z, items_f[i, F_RADIUS]
+        d, radius = -z, items_f[i * ITEM_FLOATS + F_RADIUS]
         if (
             d + radius < near
             or x + tx * d + radius * side_x < 0
@@ -735,12 +858,12 @@ def frame(block, itab, ftab, work):
             or ty * d - y + radius * side_y < 0
         ):
             continue
-        s, count = items[i, I_START], items[i, I_COUNT]
-        whole = d - radius >= near and items[i, I_NFACES] > 0
-        if items[i, I_NFACES] > 0:
+        s, count = items[i * ITEM_INTS + I_START], items[i * ITEM_INTS + I_COUNT]
+        whole = d - radius >= near and items[i * ITEM_INTS + I_NFACES] > 0
+        if items[i * ITEM_INTS + I_NFACES] > 0:
             rx, ry, rz = cam[0], cam[1], cam[2]
             if body >= 0:  # the eye in the body's frame
-                bm, bo = xmat[body], xpos[body]
+                bm, bo = xmat[9 * body : 9 * body + 9], xpos[3 * body : 3 * body + 3]
                 rx, ry, rz = rx - bo[0], ry - bo[1], rz - bo[2]
                 rx, ry, rz = (
                     bm[0] * rx + bm[3] * ry + bm[6] * rz,
@@ -754,14 +877,16 @@ def frame(block, itab, ftab, work):
         n = outlined[i] if whole else count
         for t in range(n):
             j = s + outline[s + t] if whole else s + t
-            p0, p1, p2 = points[j, 0], points[j, 1], points[j, 2]
+            p0, p1, p2 = points[3 * j + 0], points[3 * j + 1], points[3 * j + 2]
             if body >= 0:
-                p0, p1, p2 = _body_point(p0, p1, p2, xmat[body], xpos[body])
+                p0, p1, p2 = _body_point(
+                    p0, p1, p2, xmat[9 * body : 9 * body + 9], xpos[3 * body : 3 * body + 3]
+                )
             x, y, z = _to_camera(p0, p1, p2, cam, rot)
             d = -z
-            clip[j, 0] = f * x + camera[C_CX] * d
-            clip[j, 1] = -f * y + camera[C_CY] * d
-            clip[j, 2] = d
+            clipx[j] = f * x + camera[C_CX] * d
+            clipy[j] = -f * y + camera[C_CY] * d
+            clipd[j] = d
             left, right = max(left, x + tx * d), max(right, tx * d - x)
             up, down = max(up, y + ty * d), max(down, ty * d - y)
             deep = max(deep, d - near)
@@ -772,43 +897,55 @@ def frame(block, itab, ftab, work):
     # from the camera to their nearest point.
     n_order = 0
     for i in range(n_items):
-        if visible[i] and items[i, I_GROUND]:
+        if visible[i] and items[i * ITEM_INTS + I_GROUND]:
             order[n_order] = i
             n_order += 1
     n_keys = 0
     for i in range(n_items):
         keyed[i] = False
-        if not visible[i] or items[i, I_GROUND]:
+        if not visible[i] or items[i * ITEM_INTS + I_GROUND]:
             continue
-        g = items[i, I_GEOM]
-        static = items[i, I_BODY] < 0
-        pos = items_f[i, F_POS : F_POS + 3] if static else geom_xpos[g]
-        mat = items_f[i, F_MAT : F_MAT + 9] if static else geom_xmat[g]
-        size = items_f[i, F_SIZE : F_SIZE + 3]
+        g = items[i * ITEM_INTS + I_GEOM]
+        static = items[i * ITEM_INTS + I_BODY] < 0
+        pos = (
+            items_f[i * ITEM_FLOATS + F_POS : i * ITEM_FLOATS + F_POS + 3]
+            if static
+            else geom_xpos[3 * g : 3 * g + 3]
+        )
+        mat = (
+            items_f[i * ITEM_FLOATS + F_MAT : i * ITEM_FLOATS + F_MAT + 9]
+            if static
+            else geom_xmat[9 * g : 9 * g + 9]
+        )
+        size = items_f[i * ITEM_FLOATS + F_SIZE : i * ITEM_FLOATS + F_SIZE + 3]
         rx, ry, rz = cam[0] - pos[0], cam[1] - pos[1], cam[2] - pos[2]
-        dist[i] = _distance(rx, ry, rz, mat, size, items[i, I_CYLINDER] != 0)
+        dist[i] = _distance(rx, ry, rz, mat, size, items[i * ITEM_INTS + I_CYLINDER] != 0)
         keyed[i] = True
         ids[n_keys] = i
         n_keys += 1
     # Solids of one body: the plane between them, fixed in the body, says which is nearer.
-    for q in range(pairs.shape[0]):
-        body, a, b = pairs[q, 0], pairs[q, 1], pairs[q, 2]
+    for q in range(n_pairs):
+        body, a, b = pairs[3 * q + 0], pairs[3 * q + 1], pairs[3 * q + 2]
         if not (keyed[a] and keyed[b]):
             continue
-        rx, ry, rz = cam[0] - xpos[body, 0], cam[1] - xpos[body, 1], cam[2] - xpos[body, 2]
-        bm = xmat[body]
-        side = (
-            pairs_f[q, 0] * (rx * bm[0] + ry * bm[3] + rz * bm[6])
-            + pairs_f[q, 1] * (rx * bm[1] + ry * bm[4] + rz * bm[7])
-            + pairs_f[q, 2] * (rx * bm[2] + ry * bm[5] + rz * bm[8])
+        rx, ry, rz = (
+            cam[0] - xpos[3 * body + 0],
+            cam[1] - xpos[3 * body + 1],
+            cam[2] - xpos[3 * body + 2],
         )
-        nearer, farther = (b, a) if side > pairs_f[q, 3] else (a, b)
+        bm = xmat[9 * body : 9 * body + 9]
+        side = (
+            pairs_f[4 * q + 0] * (rx * bm[0] + ry * bm[3] + rz * bm[6])
+            + pairs_f[4 * q + 1] * (rx * bm[1] + ry * bm[4] + rz * bm[7])
+            + pairs_f[4 * q + 2] * (rx * bm[2] + ry * bm[5] + rz * bm[8])
+        )
+        nearer, farther = (b, a) if side > pairs_f[4 * q + 3] else (a, b)
         if dist[nearer] >= dist[farther]:
             dist[nearer] = dist[farther] - 1e-9
     for t in range(n_keys):
         keys[t] = dist[ids[t]]
     for k in range(n_spheres):
-        centre, radius = geom_xpos[spheres[k, 0]], spheres_f[k, 0]
+        centre, radius = geom_xpos[3 * spheres[2 * k] : 3 * spheres[2 * k] + 3], spheres_f[k]
         x, y, z = _to_camera(centre[0], centre[1], centre[2], cam, rot)
         if _sphere_out_of_view(x, y, -z, radius, camera):
             continue
@@ -818,9 +955,11 @@ def frame(block, itab, ftab, work):
         # vertical plane halfway across the gap between them cannot.
         for t in range(n_keys):
             i = ids[t]
-            if i >= 0 and items[i, I_UPRIGHT]:
-                other = geom_xpos[items[i, I_GEOM]]
-                if _sphere_in_front(centre, radius, other, items_f[i, F_SIZE], cam):
+            if i >= 0 and items[i * ITEM_INTS + I_UPRIGHT]:
+                other = geom_xpos[
+                    3 * items[i * ITEM_INTS + I_GEOM] : 3 * items[i * ITEM_INTS + I_GEOM] + 3
+                ]
+                if _sphere_in_front(centre, radius, other, items_f[i * ITEM_FLOATS + F_SIZE], cam):
                     d = min(d, keys[t] - 1e-9)
                 else:
                     d = max(d, keys[t] + 1e-9)
@@ -838,30 +977,31 @@ def frame(block, itab, ftab, work):
     n_order += n_keys
 
     # Fill, far to near: each outline's covered pixels take its label.
-    boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3] = height, -1, width, -1
+    for label in range(labels):
+        boxes[4 * label : 4 * label + 4] = height, -1, width, -1
     for t in range(n_order):
         index = order[t]
         m = 0  # hole points
         if index < 0:
             k = -1 - index
-            label = spheres[k, 1]
-            c = geom_xpos[spheres[k, 0]]
+            label = spheres[2 * k + 1]
+            c = geom_xpos[3 * spheres[2 * k] : 3 * spheres[2 * k] + 3]
             x, y, z = _to_camera(c[0], c[1], c[2], cam, rot)
-            n, m, hull = _sphere_outline(x, y, -z, spheres_f[k, 0], camera, px, py, qx, qy)
+            n, m, hull = _sphere_outline(x, y, -z, spheres_f[k], camera, px, py, qx, qy)
             if n < 0:
                 continue
         else:
-            label = items[index, I_LABEL]
-            s, count = items[index, I_START], items[index, I_COUNT]
-            ground = items[index, I_GROUND] != 0
+            label = items[index * ITEM_INTS + I_LABEL]
+            s, count = items[index * ITEM_INTS + I_START], items[index * ITEM_INTS + I_COUNT]
+            ground = items[index * ITEM_INTS + I_GROUND] != 0
             n = 0
             if not crossing[index]:
                 # A solid's outline, or paint on the ground (a face): polygons in order.
                 k = outlined[index]
                 for t in range(k if k else count):
                     j = s + outline[s + t] if k else s + t
-                    px[n] = np.float32(clip[j, 0] / clip[j, 2])
-                    py[n] = np.float32(clip[j, 1] / clip[j, 2])
+                    px[n] = np.float32(clipx[j] / clipd[j])
+                    py[n] = np.float32(clipy[j] / clipd[j])
                     n += 1
                 # No outline (the kernel found no loop): the hull of all the vertices.
                 hull = not ground and not k
@@ -870,14 +1010,14 @@ def frame(block, itab, ftab, work):
                 # edge. The cut itself lies on the ground far below the view.
                 q = s + count - 1
                 for j in range(s, s + count):
-                    if (clip[j, 2] >= near) != (clip[q, 2] >= near):
-                        r = (clip[q, 2] - near) / (clip[q, 2] - clip[j, 2])
-                        px[n] = np.float32((clip[q, 0] + r * (clip[j, 0] - clip[q, 0])) / near)
-                        py[n] = np.float32((clip[q, 1] + r * (clip[j, 1] - clip[q, 1])) / near)
+                    if (clipd[j] >= near) != (clipd[q] >= near):
+                        r = (clipd[q] - near) / (clipd[q] - clipd[j])
+                        px[n] = np.float32((clipx[q] + r * (clipx[j] - clipx[q])) / near)
+                        py[n] = np.float32((clipy[q] + r * (clipy[j] - clipy[q])) / near)
                         n += 1
-                    if clip[j, 2] >= near:
-                        px[n] = np.float32(clip[j, 0] / clip[j, 2])
-                        py[n] = np.float32(clip[j, 1] / clip[j, 2])
+                    if clipd[j] >= near:
+                        px[n] = np.float32(clipx[j] / clipd[j])
+                        py[n] = np.float32(clipy[j] / clipd[j])
                         n += 1
                     q = j
                 if n < 3:
@@ -888,19 +1028,19 @@ def frame(block, itab, ftab, work):
                 # the points where its edges cross the plane, which also span the cut. The
                 # renderer draws no back faces: one sees through the cut.
                 for j in range(s, s + count):
-                    if clip[j, 2] >= near:
-                        px[n] = np.float32(clip[j, 0] / clip[j, 2])
-                        py[n] = np.float32(clip[j, 1] / clip[j, 2])
+                    if clipd[j] >= near:
+                        px[n] = np.float32(clipx[j] / clipd[j])
+                        py[n] = np.float32(clipy[j] / clipd[j])
                         n += 1
                 if n == 0:
                     continue
-                e0 = items[index, I_EDGES]
-                for e in range(e0, e0 + items[index, I_NEDGES]):
-                    a, b = s + edges[e, 0], s + edges[e, 1]
-                    if (clip[a, 2] < near) != (clip[b, 2] < near):
-                        r = (clip[a, 2] - near) / (clip[a, 2] - clip[b, 2])
-                        qx[m] = np.float32((clip[a, 0] + r * (clip[b, 0] - clip[a, 0])) / near)
-                        qy[m] = np.float32((clip[a, 1] + r * (clip[b, 1] - clip[a, 1])) / near)
+                e0 = items[index * ITEM_INTS + I_EDGES]
+                for e in range(e0, e0 + items[index * ITEM_INTS + I_NEDGES]):
+                    a, b = s + edges[4 * e + 0], s + edges[4 * e + 1]
+                    if (clipd[a] < near) != (clipd[b] < near):
+                        r = (clipd[a] - near) / (clipd[a] - clipd[b])
+                        qx[m] = np.float32((clipx[a] + r * (clipx[b] - clipx[a])) / near)
+                        qy[m] = np.float32((clipy[a] + r * (clipy[b] - clipy[a])) / near)
                         px[n], py[n] = qx[m], qy[m]
                         n += 1
                         m += 1
@@ -912,9 +1052,15 @@ def frame(block, itab, ftab, work):
             oy[:n] = py[:n]
         if m >= 3:
             m = _hull(qx, qy, m, hx, hy, sort)
-        box = boxes[label]
-        if _paint(img, label, ox, oy, n, hx, hy, m, lo, hi, hlo, hhi, box):
-            feat[label, O_DRAWN] = 1.0
+        box = boxes[4 * label : 4 * label + 4]
+        if _paint(
+            spans, height, width, span_cap, label, ox, oy, n, hx, hy, m, lo, hi, hlo, hhi, box
+        ):
+            feat[label * FEATURES + O_DRAWN] = 1.0
 
+    if work[W_DRAW]:
+        _draw(spans, height, span_cap, img)
     for label in range(1, settings[S_CLASSES] + 1):
-        _measure(img, label, boxes[label], settings, scratch, feat[label])
+        row = feat[label * FEATURES : (label + 1) * FEATURES]
+        box = boxes[4 * label : 4 * label + 4]
+        _measure_spans(spans, height, width, span_cap, label, box, settings, scratch, row)

@@ -415,14 +415,14 @@ class Projector:
         Pixels that show no object are :data:`BACKGROUND`; the own goal, the keeper's wheels
         and anything else that only hides objects are :data:`OCCLUDER`.
         """
-        self._frame(physics)
+        self._frame(physics, draw=True)
         return self._labels.copy()
 
     def masks(self, physics) -> dict[str, np.ndarray]:
         """Boolean (H, W) masks keyed by class (see :data:`CLASSES`); a class not drawn is
         absent, as :func:`modsoccer.vision.percept_from_masks` expects.
         """
-        feat = self._frame(physics)
+        feat = self._frame(physics, draw=True)
         img = self._labels
         # A class drawn and then wholly hidden has an empty mask: vision says unseen.
         return {
@@ -437,10 +437,10 @@ class Projector:
         lines = Lines(area, (int(x), int(y), int(w), int(h))) if seen else None
         return Percept(self.width, self.height, ball, goal, keeper, lines)
 
-    def _frame(self, physics) -> np.ndarray:
-        """Run the frame kernel: the label image into the projector's buffer and the
-        features (rows by label, see :mod:`modsoccer._projection_kernels`), both overwritten
-        next call.
+    def _frame(self, physics, draw: bool = False) -> np.ndarray:
+        """Run the frame kernel: the features (rows by label, see
+        :mod:`modsoccer._projection_kernels`) and, with ``draw``, the label image, into the
+        projector's buffers, both overwritten next call.
         """
         data = physics.data.ptr
         if data is not self._data:
@@ -450,7 +450,14 @@ class Projector:
         if self._copies:
             for block, source in self._copies:
                 block[:] = source.ravel()
-        kernels.frame(*self._args)
+        if draw:
+            self._work[kernels.W_DRAW] = 1
+            try:
+                kernels.frame(*self._args)
+            finally:
+                self._work[kernels.W_DRAW] = 0
+        else:
+            kernels.frame(*self._args)
         return self._features
 
     def _bind(self, data) -> None:
