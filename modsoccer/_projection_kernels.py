@@ -1,9 +1,16 @@
 """Compiled per-frame path of :class:`modsoccer.projection.Projector` (numba).
 
-One call, :func:`frame`, turns the ``mjData`` poses into the label image and the blob
-features of every object class: project, clip, order, fill, then measure the blobs as
+One call, :func:`frame`, turns the ``mjData`` poses into the blob features of every object
+class, and the label image when asked: project, clip, order, fill, then measure the blobs as
 :func:`modsoccer.vision.percept_from_masks` does. Everything the model fixes comes packed in
-two flat tables (see :func:`pack`), so that a frame costs one dispatch with few arguments.
+two flat tables (see :func:`pack`), and all scratch in one preallocated work array (see
+:func:`layout`), so that a frame costs one dispatch with four arguments and allocates nothing.
+
+Where the time went, and what it became: a solid wholly in front of the near plane is drawn
+from its outline (:func:`_silhouette`), whose vertices alone are projected, rather than from
+the hull of all its vertices; bounding spheres settle most view tests; the painter keeps a
+few sorted spans per row (:func:`_cover`), from which the blobs' runs are read directly
+rather than scanned from an image.
 
 Conventions: pixel coordinates put pixel centres on integers; camera coordinates are x right,
 y up, looking down -z, and ``d`` is the depth along -z. Solids' vertices (static ones in the
@@ -57,8 +64,12 @@ W_HEADER = 8
 # and the largest polygon (points) and face count of any solid.
 (L_IMG, L_FEAT, L_CLIP, L_OUTLINE, L_OUTLINED, L_VISIBLE, L_CROSSING, L_KEYED, L_DIST) = range(9)
 L_ORDER, L_KEYS, L_IDS, L_FRONT, L_AFTER, L_POLYGONS, L_ROWS, L_BOXES, L_MEASURE = range(9, 18)
-L_SIZE, L_MOST, L_FACES, L_SPANS, L_SPAN_CAP = range(18, 23)
-LAYOUT = 23
+L_SIZE, L_MOST, L_FACES, L_SPANS, L_SPAN_CAP, L_SUMMARY, L_BBOXES = range(18, 25)
+LAYOUT = 25
+# The summary the percept is built from, per class (labels 1 ..): floats ``(seen, cx, cy,
+# area, left height, right height)`` and ints ``(x, y, w, h)``, ints so that Python needs no
+# conversion.
+SUMMARY, BBOX = 6, 4
 
 
 def layout(
@@ -111,6 +122,8 @@ def layout(
         (L_BOXES, 4 * labels),
         (L_MEASURE, 9 * runs + height + 2),
         (L_SPANS, height * (1 + 3 * span_cap)),
+        (L_SUMMARY, SUMMARY * labels),
+        (L_BBOXES, BBOX * labels),
     ]
     row = np.zeros((1, LAYOUT), np.int64)
     offset = W_HEADER
@@ -1064,3 +1077,8 @@ def frame(block, itab, ftab, work):
         row = feat[label * FEATURES : (label + 1) * FEATURES]
         box = boxes[4 * label : 4 * label + 4]
         _measure_spans(spans, height, width, span_cap, label, box, settings, scratch, row)
+        o, b = lay[L_SUMMARY] + SUMMARY * (label - 1), lay[L_BBOXES] + BBOX * (label - 1)
+        fw[o], fw[o + 1], fw[o + 2] = row[O_SEEN], row[O_CX], row[O_CY]
+        fw[o + 3], fw[o + 4], fw[o + 5] = row[O_AREA], row[O_LEFT], row[O_RIGHT]
+        work[b], work[b + 1] = int(row[O_X]), int(row[O_Y])
+        work[b + 2], work[b + 3] = int(row[O_W]), int(row[O_H])

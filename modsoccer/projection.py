@@ -17,7 +17,9 @@ How it matches MuJoCo's renderer:
   ``xmat``), so both paths see the same instant.
 * A convex solid projects to the convex hull of its projected vertices: box corners, the
   vertices of a cylinder meshed as the renderer meshes it, and for a sphere the circle where
-  the sight lines touch it (its image is an ellipse).
+  the sight lines touch it (its image is an ellipse). In front of the near plane that hull
+  is the projection of the solid's outline, the edges between faces turned towards and away
+  from the camera, which is what the kernel traces.
 * The near plane (``znear`` times the model's extent, 7.8 cm here) clips: a solid that
   reaches behind it is cut along its edges before projecting (carpet lines that pass under
   the car), and since the renderer draws no back faces, one sees through the cut (a ball or
@@ -61,6 +63,8 @@ OCCLUDER = len(CLASSES) + 1
 """Label of things that only hide objects: the own goal, the keeper's wheels."""
 LABELS: dict[str, int] = {name: i + 1 for i, name in enumerate(CLASSES)}
 """The label of each object class in :meth:`Projector.labels`."""
+if CLASSES != ("ball", "goal", "keeper", "lines"):  # Projector.percept reads them so
+    raise ImportError(f"modsoccer.projection expects vision.OBJECTS in its order, not {CLASSES}")
 
 # The renderer's sphere is a 28 x 16 mesh inside the true sphere. Measured against MuJoCo's
 # segmentation, its outline holds 0.35 % more than a 24-gon on the true outline circle: the
@@ -406,6 +410,10 @@ class Projector:
         self._labels = img[: self.height * self.width].reshape(self.height, self.width)
         feat = self._work[lay[kernels.L_FEAT] : lay[kernels.L_CLIP]].view(np.float64)
         self._features = feat.reshape(OCCLUDER + 1, kernels.FEATURES)
+        n = len(CLASSES)
+        summary = lay[kernels.L_SUMMARY]
+        self._summary = self._work[summary : summary + kernels.SUMMARY * n].view(np.float64)
+        self._bboxes = self._work[lay[kernels.L_BBOXES] :][: kernels.BBOX * n]
         self._data = None  # the mjData views are rebound at the next frame
 
     # ----------------------------------------------------------------- per frame
@@ -431,10 +439,16 @@ class Projector:
 
     def percept(self, physics) -> Percept:
         """What the robot camera would see now, as :func:`modsoccer.vision.extract` says it."""
-        rows = self._frame(physics).tolist()
-        ball, goal, keeper = _blob(rows[_BALL]), _blob(rows[_GOAL]), _blob(rows[_KEEPER])
-        _, seen, _, _, area, x, y, w, h, _, _ = rows[LABELS["lines"]]
-        lines = Lines(area, (int(x), int(y), int(w), int(h))) if seen else None
+        self._frame(physics)
+        # Two short lists rather than the feature table: Python's part of the frame is much
+        # of its cost.
+        f, b = self._summary.tolist(), self._bboxes.tolist()
+        ball = Blob(f[1], f[2], f[3], (b[0], b[1], b[2], b[3]), f[4], f[5]) if f[0] else None
+        goal = Blob(f[7], f[8], f[9], (b[4], b[5], b[6], b[7]), f[10], f[11]) if f[6] else None
+        keeper = (
+            Blob(f[13], f[14], f[15], (b[8], b[9], b[10], b[11]), f[16], f[17]) if f[12] else None
+        )
+        lines = Lines(f[21], (b[12], b[13], b[14], b[15])) if f[18] else None
         return Percept(self.width, self.height, ball, goal, keeper, lines)
 
     def _frame(self, physics, draw: bool = False) -> np.ndarray:
@@ -501,15 +515,6 @@ class Projector:
         self._work[kernels.W_XPOS : kernels.W_CAM_XMAT + 1] = offsets
         self._data = data  # the views stay valid as long as this mjData lives
         self._args = (block, self._itab, self._ftab, self._work)
-
-
-_BALL, _GOAL, _KEEPER = LABELS["ball"], LABELS["goal"], LABELS["keeper"]
-
-
-def _blob(row: list[float]) -> Blob | None:
-    """A blob from its row of kernel features (``O_`` columns), ``None`` when not seen."""
-    _, seen, cx, cy, area, x, y, w, h, left, right = row
-    return Blob(cx, cy, area, (int(x), int(y), int(w), int(h)), left, right) if seen else None
 
 
 # ------------------------------------------------------------------------------- diagnostics

@@ -253,3 +253,41 @@ def test_lines_can_be_left_out(scene):
     bare = Projector(env, lines=False).percept(env.physics)
     assert full.lines is not None and bare.lines is None
     assert full.goal is not None and bare.goal == full.goal
+
+
+@pytest.mark.parametrize("gtype", ["box", "cylinder"])
+def test_outline_is_the_hull_of_the_projected_vertices(gtype):
+    """The traced outline of a box or a cylinder has, seen from anywhere around it, the
+    corners of the hull of its vertices' central projection, in order round it."""
+    from modsoccer import projection as proj
+
+    rng = np.random.default_rng(3)
+    if gtype == "box":
+        kind, pts = proj._BOX, proj._box_points(np.array([0.3, 0.1, 0.2]))
+    else:
+        kind, pts = proj._CYLINDER, proj._cylinder_points(0.14, 0.1, 28)
+    a, b = proj._solid_edges(kind, len(pts))
+    planes, edges = proj._outline_tables(kind, pts, a, b)
+    items = np.zeros(kernels.ITEM_INTS, np.int64)
+    items[kernels.I_COUNT], items[kernels.I_NFACES] = len(pts), len(planes)
+    items[kernels.I_NEDGES] = len(edges)
+    front = np.zeros(len(planes), np.int64)
+    after, out = np.zeros(len(pts), np.int64), np.zeros(len(pts), np.int64)
+    for _ in range(200):
+        eye = rng.normal(size=3)
+        eye *= rng.uniform(0.8, 3.0) / np.linalg.norm(eye)
+        n = kernels._silhouette(0, items, edges.ravel(), planes.ravel(), eye, front, after, out)
+        axis = -eye / np.linalg.norm(eye)
+        u = np.cross(axis, [0.3, 0.5, 0.8])
+        u /= np.linalg.norm(u)
+        w = np.cross(axis, u)
+        rel = pts - eye
+        depth = rel @ axis
+        assert (depth > 0).all()
+        flat = np.column_stack([rel @ u / depth, rel @ w / depth]).astype(np.float32)
+        hull = cv2.convexHull(flat, returnPoints=False).ravel()
+        assert n > 0
+        assert set(out[:n].tolist()) >= set(hull.tolist())
+        # The rest lie on the hull's sides: the loop is the hull's outline.
+        area = cv2.contourArea(flat[out[:n]])
+        assert area == pytest.approx(cv2.contourArea(flat[hull]), rel=1e-5)
