@@ -90,6 +90,11 @@ class TrainSettings:
             cycles through (which random actions used to break) are learned and unlearned:
             with 0.05 the greedy shooter scored 65-75 % while its training episodes scored 85.
         epsilon_decay_steps: Primitives over which epsilon decays linearly.
+        retry_unchanged: While the state stays the same, the behaviour policy sets aside the
+            actions that left it unchanged, as the greedy policy does (:class:`GreedyPolicy`),
+            so that training follows the policy that is evaluated. It matters where an action
+            stalls: an avoider pinned against a wall by a keeper it cannot see repeated its
+            stalled action, and learned values of states it would never sit in when evaluated.
         episode_seconds: Episode time limit, seconds; ``None``: the module's own.
         checkpoint_every: Primitives between checkpoints.
         eval_every: Primitives between greedy evaluations for the learning curve.
@@ -108,6 +113,7 @@ class TrainSettings:
     epsilon_start: float = 0.3
     epsilon_end: float = 0.0
     epsilon_decay_steps: int = 400_000
+    retry_unchanged: bool = True
     episode_seconds: float | None = None
     checkpoint_every: int = 50_000
     eval_every: int = 50_000
@@ -122,14 +128,65 @@ class TrainSettings:
         return out
 
 
-class GreedyPolicy:
-    """The greedy policy of a Q table that does not repeat an action that changed nothing.
+class UnchangedActions:
+    """The actions that have left the current state unchanged, to be set aside.
 
     A macro-action that ends in the state it started in (its primitive hit the cap or the
-    stall check: the car pushes against a wall, or stopped) would end there again if repeated,
-    deterministically, for ever. So while the state stays the same, the actions that left it
-    unchanged are set aside and the best remaining one is taken; a new state forgets them.
-    Ties are broken by a seeded generator.
+    stall check: the car pushes against a wall, is pinned by the keeper, or stopped) would end
+    there again if repeated, deterministically, for ever. So while the state stays the same,
+    the actions that left it unchanged are set aside; a new state forgets them, and so does
+    trying every action.
+
+    Args:
+        n_actions: Number of actions.
+    """
+
+    def __init__(self, n_actions: int) -> None:
+        self.n_actions = n_actions
+        self.tried: list[int] = []
+
+    def reset(self) -> None:
+        """Forget: a new episode."""
+        self.tried = []
+
+    def observe(self, state: int, action: int, next_state: int) -> None:
+        """Record that ``action`` in ``state`` led to ``next_state``."""
+        if next_state != state:
+            self.tried = []
+            return
+        self.tried.append(action)
+        if len(self.tried) >= self.n_actions:
+            self.tried = []
+
+    def mask(self, row: np.ndarray) -> np.ndarray:
+        """``row`` (the state's action values) with the set-aside actions at ``-inf``."""
+        if not self.tried:
+            return row
+        row = row.copy()
+        row[self.tried] = -np.inf
+        return row
+
+
+# Where a module's training differs from :class:`TrainSettings`' defaults. The avoider's score
+# (primitives per collision) is heavy-tailed: one episode pinned against a wall holds dozens
+# of collisions. So its greedy policy is evaluated twice as often, on twice the episodes, to
+# pick the best Q table; its budget is the one its figures were measured with.
+MODULE_TRAINING: dict[str, dict] = {
+    "shoot": {},
+    "avoid": {"steps": 400_000, "eval_every": 25_000, "eval_episodes": 40},
+}
+
+
+def settings_for(module: str, **overrides) -> TrainSettings:
+    """The training settings of ``module``: its own defaults, then ``overrides``."""
+    if module not in MODULES:
+        raise UsageError(f"unknown module {module!r}: choose shoot or avoid")
+    return TrainSettings(module=module, **{**MODULE_TRAINING[module], **overrides})
+
+
+class GreedyPolicy:
+    """The greedy policy of a Q table that does not repeat an action that changed nothing
+    (see :class:`UnchangedActions`). Ties are broken by a seeded generator.
 
     Args:
         q: The action values.
@@ -141,18 +198,13 @@ class GreedyPolicy:
         self.rng = np.random.default_rng(seed)
         self._state: int | None = None
         self._action: int | None = None
-        self._tried: list[int] = []
+        self._unchanged = UnchangedActions(q.n_actions)
 
     def __call__(self, s: int) -> int:
         """The action for state ``s``."""
-        if s == self._state:
-            self._tried.append(self._action)
-            if len(self._tried) >= self.q.n_actions:
-                self._tried = []
-        else:
-            self._tried = []
-        row = self.q.values[s].copy()
-        row[self._tried] = -np.inf
+        if self._state is not None:
+            self._unchanged.observe(self._state, self._action, s)
+        row = self._unchanged.mask(self.q.values[s])
         best = np.flatnonzero(row == row.max())
         action = int(best[0] if len(best) == 1 else self.rng.choice(best))
         self._state, self._action = s, action
@@ -245,10 +297,15 @@ class Trainer:
         s = self.macro.reset()
         settings, gamma = self.settings, self.spec.gamma
         q, rng, explore = self.q, self.rng, self.explore
+        unchanged = UnchangedActions(q.n_actions)
         success = False
         while True:
-            a = explore.select(q.values[s], self.steps, rng)
+            row = q.values[s]
+            a = explore.select(
+                unchanged.mask(row) if settings.retry_unchanged else row, self.steps, rng
+            )
             step = self.macro.step(a)
+            unchanged.observe(s, a, step.state)
             terminal = step.last and step.discount == 0.0
             discount = discount_for(step.k, gamma, settings.discount_mode, terminal)
             alpha = max(
@@ -538,7 +595,10 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--module", required=True, choices=sorted(MODULES), help="shoot or avoid")
     p.add_argument("--seed", type=int, default=0, help="seed of the run")
-    p.add_argument("--steps", type=int, default=d.steps, help="budget in primitives (0.1 s)")
+    budgets = ", ".join(f"{m} {settings_for(m).steps:,}" for m in sorted(MODULE_TRAINING))
+    p.add_argument(
+        "--steps", type=int, default=None, help=f"budget in primitives (0.1 s); default {budgets}"
+    )
     p.add_argument("--out", required=True, help="run folder (checkpoint, curves, run.json)")
     p.add_argument("--perception", default=d.perception, help="projected or camera")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -549,7 +609,10 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Entry point of ``modsoccer train``."""
-    settings = TrainSettings(module=args.module, steps=args.steps, perception=args.perception)
+    options = {"perception": args.perception}
+    if args.steps is not None:
+        options["steps"] = args.steps
+    settings = settings_for(args.module, **options)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder")

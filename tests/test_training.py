@@ -168,3 +168,43 @@ def test_evaluate_the_best_q_table(tmp_path, capsys):
         == 0
     )
     assert json.loads(capsys.readouterr().out)["which"] == "best"
+
+
+class _StallingMacro:
+    """A macro environment whose only state never changes: every action stalls in it."""
+
+    def __init__(self, episode_actions: int) -> None:
+        self.length = episode_actions
+        self.actions: list[int] = []
+
+    def reset(self) -> int:
+        self.count = 0
+        return 0
+
+    def step(self, action: int):
+        from types import SimpleNamespace
+
+        self.actions.append(action)
+        self.count += 1
+        return SimpleNamespace(
+            state=0, reward=0.0, k=1, scored=False, last=self.count >= self.length, discount=1.0
+        )
+
+
+@pytest.mark.parametrize("retry", [True, False])
+def test_training_behaviour_sets_aside_stalled_actions_like_the_greedy_policy(retry, tmp_path):
+    """With epsilon 0, an action that left the state unchanged is not taken again until every
+    other one has been tried (retry_unchanged), as in evaluation; without it, the greedy
+    action repeats."""
+    trainer = Trainer(
+        settings(10, epsilon_start=0.0, epsilon_end=0.0, retry_unchanged=retry), 0, tmp_path
+    )
+    trainer.q.values[0] = [0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0]
+    fake = _StallingMacro(episode_actions=9)
+    trainer.macro = fake
+    trainer.settings = dataclasses.replace(trainer.settings, alpha=0.0, alpha_min=0.0)
+    trainer._episode()
+    if retry:
+        assert fake.actions == [0, 1, 2, 3, 4, 5, 6, 0, 1]
+    else:
+        assert fake.actions == [0] * 9
