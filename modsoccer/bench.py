@@ -119,11 +119,16 @@ def bench_world(steps: int = 300, repeats: int = 3) -> dict:
     result: dict = {"physics_substeps_per_control_step": substeps}
     # The world at rest after a reset: the cheapest physics there is (few, settled contacts).
     result["physics_idle_steps_per_s"] = _best_rate(physics_control_step, steps, repeats)
-    # The physics the learner loops ride on: their own random rollout, car driving.
-    episodes = _record_controls(env, _rollout_actions(_loop_steps(steps)))
-    result["physics_steps_per_s"] = _replay_rate(physics, episodes, substeps, repeats)
+    # The physics the learner loops ride on: their own random rollout, car driving, recorded
+    # on a fresh environment of the same seed (this one's resets have moved its start poses).
+    fresh = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
+    episodes = _record_controls(fresh, _rollout_actions(_loop_steps(steps)))
+    result["physics_steps_per_s"] = _replay_rate(fresh.physics, episodes, substeps, repeats)
     # The same with bare MuJoCo calls: the floor under any dm_control loop.
-    result["physics_raw_steps_per_s"] = _replay_rate(physics, episodes, substeps, repeats, True)
+    result["physics_raw_steps_per_s"] = _replay_rate(
+        fresh.physics, episodes, substeps, repeats, True
+    )
+    fresh.close()
     env.reset()
 
     settings = env.task.settings
@@ -161,19 +166,36 @@ def bench_world(steps: int = 300, repeats: int = 3) -> dict:
     return result
 
 
-def _perception_loop(perception: str, steps: int, repeats: int) -> float:
+def _perception_loop(
+    perception: str, steps: int, repeats: int, physics_too: bool = False
+) -> tuple[float, float | None]:
     """Steps/s of env step + percept + composite state encode, through one perception.
 
     Each repeat runs the benchmark's rollout from the first reset, so that every repeat, and
     the physics replay of :func:`bench_world`, follows one trajectory.
+
+    Args:
+        perception: ``camera`` or ``projected``.
+        steps: Control steps of the rollout.
+        repeats: Repeats; the best is kept.
+        physics_too: Also replay the rollout's controls on the physics alone, alternating
+            with the loop's repeats, so that the loop and the physics it rides on are timed
+            on one environment under one machine load (a shared machine's load drifts over
+            a benchmark's minute).
+
+    Returns:
+        The loop's best steps/s, and the physics replay's (``None`` without ``physics_too``).
     """
     from modsoccer import states
     from modsoccer.perception import open_env
 
     env, perceive = open_env("shoot_avoid", 0, perception)
     space = states.shoot_avoid_space()
-    actions = _rollout_actions(steps).tolist()
-    best = float("inf")
+    actions = _rollout_actions(steps)
+    episodes = _record_controls(env, actions) if physics_too else None
+    substeps = round(env.control_timestep() / env.physics.timestep())
+    actions = actions.tolist()
+    best, physics = float("inf"), 0.0
     for _ in range(repeats):
         env.reset()
         space.reset()
@@ -185,15 +207,28 @@ def _perception_loop(perception: str, steps: int, repeats: int) -> float:
                 env.reset()
                 space.reset()
         best = min(best, time.perf_counter() - start)
+        if episodes is not None:
+            physics = max(physics, _replay_rate(env.physics, episodes, substeps, 1))
     env.close()
-    return steps / best
+    return steps / best, (physics if episodes is not None else None)
 
 
 def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
-    """The learners' loops: camera (render + HSV extract) and projected (no rendering)."""
-    camera = _perception_loop("camera", steps, repeats)
-    projected = _perception_loop("projected", _loop_steps(steps), repeats)
-    return {"camera_loop_steps_per_s": camera, "projected_loop_steps_per_s": projected}
+    """The learners' loops: camera (render + HSV extract) and projected (no rendering).
+
+    ``projected_over_physics`` divides the projected loop's rate by that of the physics of
+    its own rollout, replayed between its repeats (``projected_loop_physics_steps_per_s``).
+    """
+    camera, _ = _perception_loop("camera", steps, repeats)
+    projected, physics = _perception_loop(
+        "projected", _loop_steps(steps), max(repeats, 5), physics_too=True
+    )
+    return {
+        "camera_loop_steps_per_s": camera,
+        "projected_loop_steps_per_s": projected,
+        "projected_loop_physics_steps_per_s": physics,
+        "projected_over_physics": projected / physics,
+    }
 
 
 # Sections of the benchmark: name -> function returning a dict of figures.
@@ -211,10 +246,7 @@ def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | No
     }
     for name in sections or tuple(SECTIONS):
         out.update(SECTIONS[name](steps=steps, repeats=repeats))
-    if "projected_loop_steps_per_s" in out and "physics_steps_per_s" in out:
-        out["projected_over_physics"] = (
-            out["projected_loop_steps_per_s"] / out["physics_steps_per_s"]
-        )
+    if "projected_loop_steps_per_s" in out and "physics_raw_steps_per_s" in out:
         out["projected_over_raw_physics"] = (
             out["projected_loop_steps_per_s"] / out["physics_raw_steps_per_s"]
         )

@@ -23,10 +23,13 @@ def test_bench_json_has_every_figure_and_consistent_ratios(capsys):
         "env_steps_per_s",
         "camera_loop_steps_per_s",
         "projected_loop_steps_per_s",
+        "projected_loop_physics_steps_per_s",
     ):
         assert out[key] > 0, key
-    ratio = out["projected_loop_steps_per_s"] / out["physics_steps_per_s"]
+    ratio = out["projected_loop_steps_per_s"] / out["projected_loop_physics_steps_per_s"]
     assert abs(out["projected_over_physics"] - ratio) < 1e-2
+    raw = out["projected_loop_steps_per_s"] / out["physics_raw_steps_per_s"]
+    assert abs(out["projected_over_raw_physics"] - raw) < 1e-2
     assert out["physics_substeps_per_control_step"] == 5
 
 
