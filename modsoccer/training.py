@@ -170,10 +170,18 @@ class UnchangedActions:
 # Where a module's training differs from :class:`TrainSettings`' defaults. The avoider's score
 # (primitives per collision) is heavy-tailed: one episode pinned against a wall holds dozens
 # of collisions. So its greedy policy is evaluated twice as often, on twice the episodes, to
-# pick the best Q table; its budget is the one its figures were measured with.
+# pick the best Q table. Its greedy policies in aliased states keep flipping, and a longer run
+# with a longer exploration phase gives more and better candidates: with 800,000 primitives
+# (epsilon to 0 over 600,000) the best Q tables of seeds 0-3 made 2.3, 3.9, 3.1 and 4.9x a
+# random policy's steps per collision, against 2.8, 3.3, 1.8 and 2.1x with 400,000.
 MODULE_TRAINING: dict[str, dict] = {
     "shoot": {},
-    "avoid": {"steps": 400_000, "eval_every": 25_000, "eval_episodes": 40},
+    "avoid": {
+        "steps": 800_000,
+        "epsilon_decay_steps": 600_000,
+        "eval_every": 25_000,
+        "eval_episodes": 40,
+    },
 }
 
 
