@@ -172,8 +172,9 @@ class UnchangedActions:
 # of collisions. So its greedy policy is evaluated twice as often, on twice the episodes, to
 # pick the best Q table. Its greedy policies in aliased states keep flipping, and a longer run
 # with a longer exploration phase gives more and better candidates: with 800,000 primitives
-# (epsilon to 0 over 600,000) the best Q tables of seeds 0-3 made 2.3, 3.9, 3.1 and 4.9x a
-# random policy's steps per collision, against 2.8, 3.3, 1.8 and 2.1x with 400,000.
+# (epsilon to 0 over 600,000) the best Q tables of seeds 0-3 made 2.6, 3.6, 3.7 and 5.2x a
+# random policy's steps per collision (300 evaluation episodes), against 2.8, 3.3, 1.8 and
+# 2.1x (100 episodes) with 400,000.
 MODULE_TRAINING: dict[str, dict] = {
     "shoot": {},
     "avoid": {
