@@ -21,7 +21,7 @@ import numpy as np
 
 from modsoccer.errors import UsageError
 from modsoccer.learning.checkpoint import load_checkpoint, save_checkpoint
-from modsoccer.learning.exploration import EpsilonGreedy, LinearDecay
+from modsoccer.learning.exploration import EpsilonGreedy, LinearDecay, greedy_action
 from modsoccer.learning.qtable import QTable
 from modsoccer.learning.td import discount_for
 from modsoccer.macro import MacroSettings
@@ -145,10 +145,6 @@ class UnchangedActions:
         self.n_actions = n_actions
         self.tried: list[int] = []
 
-    def reset(self) -> None:
-        """Forget: a new episode."""
-        self.tried = []
-
     def observe(self, state: int, action: int, next_state: int) -> None:
         """Record that ``action`` in ``state`` led to ``next_state``."""
         if next_state != state:
@@ -213,9 +209,7 @@ class GreedyPolicy:
         """The action for state ``s``."""
         if self._state is not None:
             self._unchanged.observe(self._state, self._action, s)
-        row = self._unchanged.mask(self.q.values[s])
-        best = np.flatnonzero(row == row.max())
-        action = int(best[0] if len(best) == 1 else self.rng.choice(best))
+        action = greedy_action(self._unchanged.mask(self.q.values[s]), self.rng)
         self._state, self._action = s, action
         return action
 

@@ -3,18 +3,16 @@
 Composer steps physics one substep at a time through several layers of Python (hooks, the
 physics wrapper's per-step warning check, its legacy step, an observation update after every
 substep). modsoccer's tasks hook nothing before a substep and one cheap event check after it,
-and their observables are read once, at the end of the control step. So
-:class:`SoccerEnvironment` makes each substep the two MuJoCo calls composer's legacy step makes
-(``mj_step2`` then ``mj_step1``, which keeps mjData in sync for observations) plus the task's
-``after_substep``, checks for an invalid physics state once per control step instead of once
-per substep, and, when composer would deliver every observable as one sample taken at the
-end of the control step, takes those samples itself instead of running its observation
-updater after every substep.
-The calls into MuJoCo are the same, in the same order, and every observation is taken when
-composer takes it: results are bit for bit those of composer's step (a test holds it to that).
-Any configuration that needs more (an entity's step or substep hooks, RK4, non-legacy
-stepping, an observable updated, delayed, buffered or aggregated within a control step) falls
-back to composer.
+and their observables are read once, at the end of the control step. So the control step of
+:class:`SoccerEnvironment` makes each substep the two MuJoCo calls composer's legacy step
+makes (``mj_step2`` then ``mj_step1``, which keeps mjData in sync for observations) plus the
+task's ``after_substep``, checks for an invalid physics state once per control step instead
+of once per substep, and takes the end-of-step observation samples itself instead of running
+composer's observation updater after every substep. The calls into MuJoCo are the same, in
+the same order, and every observation is taken when composer takes it: results are bit for
+bit those of composer's step (a test holds it to that). Any configuration that needs more (an
+entity's step or substep hooks, RK4, non-legacy stepping, an observable updated, delayed,
+buffered or aggregated within a control step) is stepped by composer itself.
 """
 
 from __future__ import annotations
@@ -46,6 +44,7 @@ class SoccerEnvironment(composer.Environment):
             )
         )
         self._raw = (physics.model.ptr, physics.data.ptr)
+        self._direct = None  # until a reset has enabled the observables
 
     def reset(self):  # noqa: D102
         timestep = super().reset()
@@ -78,9 +77,6 @@ class SoccerEnvironment(composer.Environment):
 
     def step(self, action):  # noqa: D102
         if self._direct is None:
-            if self._lean:
-                with self._physics.check_invalid_state():
-                    return super().step(action)
             return super().step(action)
         if self._reset_next_step:
             self._reset_next_step = False
@@ -116,12 +112,3 @@ class SoccerEnvironment(composer.Environment):
             return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
         self._reset_next_step = True
         return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
-
-    def _substep(self, action) -> None:
-        if not self._lean:
-            super()._substep(action)
-            return
-        model, data = self._raw
-        mujoco.mj_step2(model, data)
-        mujoco.mj_step1(model, data)
-        self._task.after_substep(self._physics_proxy, self._random_state)

@@ -233,3 +233,9 @@ def test_lean_environment_matches_composer_bit_for_bit():
         for key in a.observation:
             x, y = a.observation[key], b.observation[key]
             assert (x.dtype, x.shape, x.tobytes()) == (y.dtype, y.shape, y.tobytes()), key
+
+
+def test_a_step_before_any_reset_starts_the_episode_as_composer_does():
+    env = modsoccer.load("avoid", seed=0, render_camera=False)
+    assert env.step(0).first()
+    assert env.step(0).mid()
