@@ -557,7 +557,7 @@ def compare(
     import modsoccer
     from modsoccer import states
     from modsoccer.policies import chase_policy
-    from modsoccer.tasks.camera import camera, render
+    from modsoccer.tasks.camera import camera, render, segmentation_masks
 
     same, differing, confusion = Counter(), Counter(), Counter()
     inter, union = Counter(), Counter()
@@ -591,13 +591,12 @@ def compare(
                 same["avoiding"] += agree["keeper"]
                 same["composite"] += all(agree.values())
                 frames += 1
-                seg = render(cam, segmentation=True)
-                ids = np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+                truth = segmentation_masks(render(cam, segmentation=True), geoms)
                 img = projector.labels(env.physics)
                 for name in CLASSES:
-                    truth, mine = np.isin(ids, geoms[name]), img == LABELS[name]
-                    inter[name] += int((truth & mine).sum())
-                    union[name] += int((truth | mine).sum())
+                    mine = img == LABELS[name]
+                    inter[name] += int((truth[name] & mine).sum())
+                    union[name] += int((truth[name] | mine).sum())
                 if timestep.last():
                     break
                 chasing = rng.uniform() < chase_share

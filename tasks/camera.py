@@ -7,6 +7,7 @@ Mesa's llvmpipe costs about as much as the render itself. :class:`FastCamera` ke
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from dm_control.composer.observation import observable
 from dm_control.mujoco import engine
@@ -46,6 +47,17 @@ def render(cam: engine.Camera, segmentation: bool = False) -> np.ndarray:
     The image is copied out of the renderer's buffer, so the next frame never changes it.
     """
     return np.ascontiguousarray(cam.render(segmentation=segmentation))
+
+
+def segmentation_masks(seg: np.ndarray, geoms: dict[str, list[int]]) -> dict[str, np.ndarray]:
+    """Boolean (H, W) masks of objects in a segmentation frame: MuJoCo's own ground truth.
+
+    Args:
+        seg: ``render(cam, segmentation=True)``: (H, W, 2) object id and object type.
+        geoms: Geom ids per object name, as ``SoccerTask.object_geoms`` gives them.
+    """
+    is_geom = seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM
+    return {name: is_geom & np.isin(seg[..., 0], ids) for name, ids in geoms.items()}
 
 
 class FastCamera(observable.Observable):

@@ -14,7 +14,7 @@ from modsoccer import states, vision
 from modsoccer._projection_kernels import fill_hull
 from modsoccer.policies import chase_policy
 from modsoccer.projection import LABELS, Projector
-from modsoccer.tasks.camera import camera, render
+from modsoccer.tasks.camera import camera, render, segmentation_masks
 from tests.conftest import set_car
 
 W, H = 128, 112
@@ -195,13 +195,12 @@ def test_masks_match_the_renderers_segmentation():
     union = dict.fromkeys(("ball", "goal", "keeper"), 0)
     timestep = env.reset()
     for _ in range(120):
-        seg = render(cam, segmentation=True)
-        ids = np.where(seg[..., 1] == 5, seg[..., 0], -1)  # 5: mjOBJ_GEOM
+        truth = segmentation_masks(render(cam, segmentation=True), geoms)
         img = projector.labels(env.physics)
         for name in inter:
-            truth, mine = np.isin(ids, geoms[name]), img == LABELS[name]
-            inter[name] += int((truth & mine).sum())
-            union[name] += int((truth | mine).sum())
+            mine = img == LABELS[name]
+            inter[name] += int((truth[name] & mine).sum())
+            union[name] += int((truth[name] | mine).sum())
         if timestep.last():
             timestep = env.reset()
         action = chase(timestep.observation) if rng.uniform() < 0.5 else int(rng.integers(7))

@@ -7,23 +7,17 @@ and keeper are seen near and far, whole and cut by the image border.
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
 import modsoccer
 from modsoccer import states, vision
 from modsoccer.policies import chase_policy
-from modsoccer.tasks.camera import camera, render
+from modsoccer.tasks.camera import camera, render, segmentation_masks
 
 EPISODES = 5
 STEPS = 60
 MIN_PIXELS = 20  # IoU is only meaningful where the object covers this many pixels
-
-
-def _segmentation_masks(seg: np.ndarray, geoms: dict[str, list[int]]) -> dict[str, np.ndarray]:
-    is_geom = seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM
-    return {name: is_geom & np.isin(seg[..., 0], ids) for name, ids in geoms.items()}
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +37,7 @@ def episodes() -> list[list[tuple[np.ndarray, dict[str, np.ndarray]]]]:
         frames, action = [], None
         for _ in range(STEPS):
             seg = render(cam, segmentation=True)
-            frames.append((timestep.observation["camera"], _segmentation_masks(seg, geoms)))
+            frames.append((timestep.observation["camera"], segmentation_masks(seg, geoms)))
             if timestep.last():
                 break
             if rng.uniform() < 0.2:
