@@ -29,8 +29,6 @@ CIRCLE_POINTS = 24  # points on a sphere's outline circle
 _ANGLES = np.linspace(0.0, 2 * math.pi, CIRCLE_POINTS, endpoint=False)
 _COS = np.cos(_ANGLES)
 _SIN = np.sin(_ANGLES)
-_LANES = np.uint64(0x0101010101010101)  # one in every byte of a word
-_HIGH = np.uint64(0x8080808080808080)  # the top bit of every byte
 
 # Columns of the item table (int64), one row per solid.
 I_START, I_COUNT, I_LABEL, I_GROUND, I_GEOM, I_CYLINDER, I_BODY, I_EDGES, I_NEDGES = range(9)
@@ -468,111 +466,41 @@ def _find(parent, i):
 
 
 @numba.njit(cache=True)
-def _measure(img, label, box, settings, work, out):
-    """One label's blob features, as :func:`modsoccer.vision.blob_from_mask` measures them.
-
-    Connected components are found on runs: the label's runs of pixels on each row of
-    ``box``, joined by union-find where they touch a run on the row above (8-connected).
-    Pieces under ``min_component_area`` are dropped; the rest make the blob. Sums run in the
-    order and the frame OpenCV's block-based labelling uses (pieces by their first 2 x 2
-    block, coordinates from the mask's bounding rectangle), so that centroids agree to the bit.
-
-    Args:
-        img: The label image.
-        label: The label to measure.
-        box: Rows and columns (min, max) that hold all its pixels.
-        settings: The settings table (vision's limits).
-        work: Scratch, at least ``9 * H * (W // 2 + 2) + H + 2`` int64s for an (H, W) image.
-        out: The feature row (``O_`` columns) to write.
-    """
-    r0, r1, c0, c1 = box[0], box[1], box[2], box[3]
-    out[O_SEEN] = 0.0
-    if r0 > r1:
-        return
-    width = img.shape[1]
-    cap = _run_room(box)
-    row, start, end, parent = (
-        work[:cap],
-        work[cap : 2 * cap],
-        work[2 * cap : 3 * cap],
-        work[3 * cap : 4 * cap],
-    )
-    first = work[8 * cap : 8 * cap + r1 - r0 + 2]  # each row's first run
-    n = 0
-    pattern = np.uint64(label) * _LANES
-    words = img.view(np.uint64) if width % 8 == 0 else np.empty((0, 0), np.uint64)
-    for r in range(r0, r1 + 1):
-        first[r - r0] = n
-        pixels = img[r]
-        inside = False
-        s = 0
-        if words.shape[0]:
-            # Eight pixels at a time: a word wholly in the label, or wholly out of it, needs
-            # no look at its bytes (the label pixels are the zero bytes of ``word ^ pattern``).
-            line = words[r]
-            for w in range(c0 >> 3, (c1 >> 3) + 1):
-                x = line[w] ^ pattern
-                if x == 0:
-                    if not inside:
-                        s, inside = 8 * w, True
-                    continue
-                if (x - _LANES) & ~x & _HIGH == 0:
-                    if inside:
-                        row[n], start[n], end[n], parent[n] = r, s, 8 * w - 1, n
-                        n += 1
-                        inside = False
-                    continue
-                for c in range(8 * w, 8 * w + 8):
-                    if pixels[c] == label:
-                        if not inside:
-                            s, inside = c, True
-                    elif inside:
-                        row[n], start[n], end[n], parent[n] = r, s, c - 1, n
-                        n += 1
-                        inside = False
-            if inside:
-                row[n], start[n], end[n], parent[n] = r, s, 8 * (c1 >> 3) + 7, n
-                n += 1
-            continue
-        c = c0
-        while c <= c1:
-            if pixels[c] == label:
-                s = c
-                while c < c1 and pixels[c + 1] == label:
-                    c += 1
-                row[n], start[n], end[n], parent[n] = r, s, c, n
-                n += 1
-            c += 1
-    first[r1 - r0 + 1] = n
-    _pieces(n, box, img.shape[0], width, settings, work, out)
-
-
-@numba.njit(cache=True)
 def _run_room(box):
     """The most runs a label can have in its box: the scratch each run array gets."""
     return (box[1] - box[0] + 1) * ((box[3] - box[2] + 2) // 2 + 1)
 
 
 @numba.njit(cache=True)
-def _pieces(n, box, height, width, settings, work, out):
-    """The blob features from a label's ``n`` runs, row by row in ``work`` (see
-    :func:`_measure`): pieces, noise, centroid, box and edge heights.
+def _runs(work, box):
+    """A label's runs as laid out in ``work``: the room each array gets, then per run its
+    row, first and last column and union-find parent, and where each row's runs begin.
     """
-    r0, r1, c1 = box[0], box[1], box[3]
     cap = _run_room(box)
-    row, start, end, parent = (
+    first = work[8 * cap : 8 * cap + box[1] - box[0] + 2]
+    return (
+        cap,
         work[:cap],
         work[cap : 2 * cap],
         work[2 * cap : 3 * cap],
         work[3 * cap : 4 * cap],
+        first,
     )
+
+
+@numba.njit(cache=True)
+def _pieces(n, box, height, width, settings, work, out):
+    """The blob features from a label's ``n`` runs, row by row in ``work`` (see
+    :func:`_runs`): pieces, noise, centroid, box and edge heights.
+    """
+    r0, r1, c1 = box[0], box[1], box[3]
+    cap, row, start, end, parent, first = _runs(work, box)
     area, sumx, sumy, key = (
         work[4 * cap : 5 * cap],
         work[5 * cap : 6 * cap],
         work[6 * cap : 7 * cap],
         work[7 * cap : 8 * cap],
     )
-    first = work[8 * cap : 8 * cap + r1 - r0 + 2]  # each row's first run
     if n == 0:
         return
     for r in range(r0 + 1, r1 + 1):  # join runs that touch a run on the row above
@@ -646,21 +574,32 @@ def _pieces(n, box, height, width, settings, work, out):
 
 @numba.njit(cache=True)
 def _measure_spans(spans, height, width, span_cap, label, box, settings, work, out):
-    """One label's blob features, as :func:`_measure` finds them, from the span lists
-    (:func:`_cover`): each row's runs of the label are its spans, joined where they abut.
+    """One label's blob features, as :func:`modsoccer.vision.blob_from_mask` measures them,
+    from the span lists (:func:`_cover`).
+
+    Each row's runs of the label are its spans, joined where they abut. Connected components
+    are found on runs, joined by union-find where they touch a run on the row above
+    (8-connected). Pieces under ``min_component_area`` are dropped; the rest make the blob.
+    Sums run in the order and the frame OpenCV's block-based labelling uses (pieces by their
+    first 2 x 2 block, coordinates from the mask's bounding rectangle), so that centroids
+    agree to the bit.
+
+    Args:
+        spans: The span lists: per row a count, then ``span_cap`` (start, end, label) triples.
+        height: Image height.
+        width: Image width.
+        span_cap: Most spans a row holds.
+        label: The label to measure.
+        box: Rows and columns (min, max) that hold all its pixels.
+        settings: The settings table (vision's limits).
+        work: Scratch, at least ``9 * H * (W // 2 + 2) + H + 2`` int64s for an (H, W) image.
+        out: The feature row (``O_`` columns) to write.
     """
     r0, r1 = box[0], box[1]
     out[O_SEEN] = 0.0
     if r0 > r1:
         return
-    cap = _run_room(box)
-    row, start, end, parent = (
-        work[:cap],
-        work[cap : 2 * cap],
-        work[2 * cap : 3 * cap],
-        work[3 * cap : 4 * cap],
-    )
-    first = work[8 * cap : 8 * cap + r1 - r0 + 2]
+    _, row, start, end, parent, first = _runs(work, box)
     n = 0
     for r in range(r0, r1 + 1):
         first[r - r0] = n

@@ -135,7 +135,27 @@ def test_fill_colours_exactly_the_pixels_whose_centres_are_inside():
     assert wrong <= 1e-4 * total
 
 
-@pytest.mark.parametrize("width", [128, 37])  # whole 8-pixel words, and not
+def _spans(img: np.ndarray, span_cap: int) -> np.ndarray:
+    """The painter's span lists (see ``kernels._cover``) of a label image: per row a count,
+    then (start, end, label) triples of its runs of equal nonzero labels."""
+    height, width = img.shape
+    spans = np.zeros(height + 3 * span_cap * height, np.int64)
+    for r in range(height):
+        k, c = 0, 0
+        while c < width:
+            if img[r, c]:
+                e = c
+                while e + 1 < width and img[r, e + 1] == img[r, c]:
+                    e += 1
+                t = height + 3 * span_cap * r + 3 * k
+                spans[t : t + 3] = c, e, img[r, c]
+                k, c = k + 1, e
+            c += 1
+        spans[r] = k
+    return spans
+
+
+@pytest.mark.parametrize("width", [128, 37])
 def test_run_length_measure_equals_vision_on_random_masks(width):
     """Noisy random masks (many pieces, some dropped as noise): the kernel's blob equals
     :func:`vision.blob_from_mask`'s exactly."""
@@ -148,7 +168,9 @@ def test_run_length_measure_equals_vision_on_random_masks(width):
         ys, xs = np.nonzero(img)
         box = [ys.min(), ys.max(), xs.min(), xs.max()] if len(ys) else [30, -1, width, -1]
         out = np.zeros(kernels.FEATURES)
-        kernels._measure(img, 2, np.array(box, np.int64), settings, work, out)
+        spans = _spans(img, width)
+        box = np.array(box, np.int64)
+        kernels._measure_spans(spans, 30, width, width, 2, box, settings, work, out)
         blob = vision.blob_from_mask(img)
         assert bool(out[kernels.O_SEEN]) == (blob is not None)
         if blob is not None:
