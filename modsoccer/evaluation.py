@@ -187,7 +187,7 @@ def add_parser(subparsers) -> None:
         "--which",
         default="last",
         choices=("last", "best"),
-        help="the run's final Q table, or that of its best curve evaluation",
+        help="the run's final Q table, or its best one (best.npz: see modsoccer train)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run)

@@ -28,7 +28,7 @@ from modsoccer.macro import MacroSettings
 from modsoccer.modules import MODULES, ModuleSpec, module_env, space_spec
 
 CHECKPOINT = "checkpoint.npz"
-BEST = "best.npz"  # the Q table of the best curve evaluation so far
+BEST = "best.npz"  # the best Q table: of the curve evaluations so far, then the selected one
 RUN_JSON = "run.json"
 CURVE_CSV = "curve.csv"
 CURVE_PNG = "curve.png"
@@ -99,6 +99,14 @@ class TrainSettings:
         checkpoint_every: Primitives between checkpoints.
         eval_every: Primitives between greedy evaluations for the learning curve.
         eval_episodes: Episodes a curve evaluation.
+        select_candidates: Q tables of the best curve evaluations kept for a final selection:
+            when the run ends each is evaluated again, on ``select_episodes`` episodes of seeds
+            of their own (neither the training's nor the curve's), and the best of them becomes
+            ``best.npz``. 0: ``best.npz`` is the table of the best curve evaluation. A best
+            curve point is an optimistic pick where the score is noisy: the avoider's steps per
+            collision over 40 episodes is mostly luck (seed 0's best curve point, 133, made 75
+            and 85 on 100 fresh episodes each).
+        select_episodes: Episodes each candidate of the final selection is evaluated on.
         lem: The easy-missions curriculum.
         macro: When a macro-action ends.
     """
@@ -118,6 +126,8 @@ class TrainSettings:
     checkpoint_every: int = 50_000
     eval_every: int = 50_000
     eval_episodes: int = 20
+    select_candidates: int = 0
+    select_episodes: int = 100
     lem: LemSettings = field(default_factory=LemSettings)
     macro: MacroSettings = field(default_factory=MacroSettings)
 
@@ -178,6 +188,8 @@ MODULE_TRAINING: dict[str, dict] = {
         "epsilon_decay_steps": 600_000,
         "eval_every": 25_000,
         "eval_episodes": 40,
+        "select_candidates": 8,
+        "select_episodes": 100,
     },
 }
 
@@ -241,8 +253,9 @@ class Trainer:
         self.out = Path(out)
         self.spec: ModuleSpec = MODULES[settings.module]
         self.episode_seconds = settings.episode_seconds or self.spec.episode_seconds
-        env_seq, learner_seq, eval_seq = np.random.SeedSequence(seed).spawn(3)
+        env_seq, learner_seq, eval_seq, select_seq = np.random.SeedSequence(seed).spawn(4)
         self._eval_seed = int(eval_seq.generate_state(1)[0])
+        self._select_seed = int(select_seq.generate_state(1)[0])
         self.macro = module_env(
             self.spec,
             int(env_seq.generate_state(1)[0]),
@@ -264,6 +277,9 @@ class Trainer:
         self.curve: list[list[float]] = []
         self.wall = 0.0
         self.best_score = -np.inf
+        # (curve score, steps, Q values, visits) of the best curve points, best first.
+        self.candidates: list[tuple[float, int, np.ndarray, np.ndarray]] = []
+        self.selection: list[dict] = []  # the final selection's scores, when it has run
         self._eval_env = None
         self._apply_stage()
 
@@ -358,12 +374,16 @@ class Trainer:
             bar.close()
         self.wall = time.perf_counter() - start
         self._curve_point()
+        if s.select_candidates:
+            self._select()
         self.save(done=True)
         return self.curve_row(-1)
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, episodes: int, seed: int | None = None) -> dict:
-        """Greedy evaluation on the module's task from its own (full-difficulty) start."""
+    def evaluate(self, episodes: int, seed: int | None = None, q: QTable | None = None) -> dict:
+        """Greedy evaluation of ``q`` (the table being learned if ``None``) on the module's
+        task from its own (full-difficulty) start.
+        """
         from modsoccer.evaluation import evaluate_policy
 
         if self._eval_env is None:
@@ -376,7 +396,7 @@ class Trainer:
             )
         # Re-seed per evaluation, so that every curve point sees the same episodes.
         self._eval_env.env.random_state.seed(self._eval_seed if seed is None else seed)
-        return evaluate_policy(self._eval_env, greedy_policy(self.q), episodes)
+        return evaluate_policy(self._eval_env, greedy_policy(self.q if q is None else q), episodes)
 
     def _curve_point(self) -> None:
         m = self.evaluate(self.settings.eval_episodes)
@@ -396,7 +416,26 @@ class Trainer:
         score = self._score(m)
         if score > self.best_score:
             self.best_score = score
-            self._save_best()
+            self._save_best(self.q, self.steps)
+        if self.settings.select_candidates:
+            entry = (score, self.steps, self.q.values.copy(), self.q.visits.copy())
+            # A stable sort: of equal scores the earlier candidate ranks first.
+            ranked = sorted([*self.candidates, entry], key=lambda c: -c[0])
+            self.candidates = ranked[: self.settings.select_candidates]
+
+    def _select(self) -> None:
+        """Evaluate the candidates again on the selection's own seeds; the best is best.npz."""
+        self.selection = []
+        for curve_score, steps, values, visits in self.candidates:
+            q = QTable.from_values(values, visits=visits)
+            m = self.evaluate(self.settings.select_episodes, seed=self._select_seed, q=q)
+            self.selection.append(
+                {"steps": steps, "curve_score": curve_score, "score": self._score(m)}
+            )
+        i = int(np.argmax([r["score"] for r in self.selection]))
+        self.selection[i]["selected"] = True
+        _, steps, values, visits = self.candidates[i]
+        self._save_best(QTable.from_values(values, visits=visits), steps)
 
     def _score(self, metrics: dict) -> float:
         """What "best" means for this module: success of shooting, or steps per collision."""
@@ -404,17 +443,17 @@ class Trainer:
             return float(metrics["success_pct"])
         return float(metrics["mean_steps_to_collision"])
 
-    def _save_best(self) -> None:
-        """Keep the Q table of the best curve evaluation (model selection on its own seeds)."""
+    def _save_best(self, q: QTable, steps: int) -> None:
+        """Keep ``q``, trained for ``steps`` primitives, as the run's best Q table."""
         self.out.mkdir(parents=True, exist_ok=True)
         meta = self._meta()
         save_checkpoint(
             self.out / BEST,
-            self.q.to_arrays(),
+            q.to_arrays(),
             spec=meta["spec"],
             settings={**meta["settings"], "module": self.settings.module},
             seed=self.seed,
-            steps=self.steps,
+            steps=steps,
         )
 
     def curve_row(self, i: int) -> dict:
@@ -450,6 +489,16 @@ class Trainer:
         arrays["trainer/curve"] = np.array(self.curve, float).reshape(-1, len(CURVE_COLUMNS))
         arrays["trainer/wall"] = np.array([self.wall])
         arrays["trainer/best"] = np.array([self.best_score])
+        shape = (-1, *self.q.values.shape)
+        arrays["trainer/candidates/values"] = np.array([c[2] for c in self.candidates]).reshape(
+            shape
+        )
+        arrays["trainer/candidates/visits"] = np.array(
+            [c[3] for c in self.candidates], np.int64
+        ).reshape(shape)
+        arrays["trainer/candidates/meta"] = np.array(
+            [c[:2] for c in self.candidates], float
+        ).reshape(-1, 2)
         meta = self._meta()
         save_checkpoint(
             self.out / CHECKPOINT,
@@ -482,6 +531,7 @@ class Trainer:
             "wall_seconds": round(self.wall, 3),
             "settings": dataclasses.asdict(self.settings),
             "last": self.curve_row(-1) if self.curve else None,
+            "selection": self.selection,
         }
         with atomic_path(self.out / RUN_JSON) as tmp:
             tmp.write_text(json.dumps(run, indent=2, default=_json_default))
@@ -521,6 +571,15 @@ class Trainer:
         self.curve = [list(map(float, row)) for row in a["trainer/curve"]]
         self.wall = float(a["trainer/wall"][0])
         self.best_score = float(a["trainer/best"][0])
+        self.candidates = [
+            (float(score), int(steps), values, visits)
+            for (score, steps), values, visits in zip(
+                a["trainer/candidates/meta"],
+                a["trainer/candidates/values"],
+                a["trainer/candidates/visits"],
+                strict=True,
+            )
+        ]
         self._apply_stage()
 
 

@@ -27,8 +27,8 @@ def settings(steps: int, **changes) -> TrainSettings:
     return dataclasses.replace(base, **changes)
 
 
-def train(out, steps: int, seed: int = 3, resume: bool = False) -> Trainer:
-    trainer = Trainer(settings(steps), seed, out)
+def train(out, steps: int, seed: int = 3, resume: bool = False, **changes) -> Trainer:
+    trainer = Trainer(settings(steps, **changes), seed, out)
     if resume:
         trainer.restore()
     trainer.run(progress=False)
@@ -76,6 +76,43 @@ def test_resumed_run_ends_with_the_uninterrupted_q_table(tmp_path):
     assert resumed.steps == whole.steps and resumed.episodes == whole.episodes
     assert np.array_equal(resumed.q.values, whole.q.values)
     assert np.array_equal(resumed.q.visits, whole.q.visits)
+
+
+# An avoiding run whose curve points and re-evaluations differ (seed 5: the re-evaluation
+# prefers the second-best curve point), so that a selection that did nothing would fail.
+SELECTING = {
+    "module": "avoid",
+    "episode_seconds": 20.0,
+    "eval_every": 200,
+    "select_candidates": 3,
+    "select_episodes": 4,
+}
+
+
+def test_final_selection_keeps_the_best_re_evaluated_candidate(tmp_path):
+    trainer = train(tmp_path / "r", 1200, seed=5, **SELECTING)
+    curve_scores = sorted((row[7] for row in trainer.curve), reverse=True)
+    selection = json.loads((tmp_path / "r" / "run.json").read_text())["selection"]
+    scores = [r["score"] for r in selection]
+    assert len(set(scores)) == len(scores)
+    # The three best curve points, each evaluated again; the best of those is best.npz.
+    assert [r["curve_score"] for r in selection] == curve_scores[:3]
+    (chosen,) = [r for r in selection if r.get("selected")]
+    assert chosen["score"] == max(scores) and chosen["curve_score"] < curve_scores[0]
+    _, best, run = load_run(tmp_path / "r", "best")
+    assert run["q_steps"] == chosen["steps"]
+    again = trainer.evaluate(4, seed=trainer._select_seed, q=best)
+    assert again["mean_steps_to_collision"] == chosen["score"]
+
+
+def test_resumed_run_keeps_the_candidates_of_the_selection(tmp_path):
+    train(tmp_path / "whole", 1200, seed=5, **SELECTING)
+    train(tmp_path / "split", 500, seed=5, **SELECTING)
+    train(tmp_path / "split", 1200, seed=5, resume=True, **SELECTING)
+    runs = [json.loads((tmp_path / d / "run.json").read_text()) for d in ("whole", "split")]
+    assert runs[0]["selection"] == runs[1]["selection"]
+    best = [load_run(tmp_path / d, "best")[1] for d in ("whole", "split")]
+    assert np.array_equal(best[0].values, best[1].values)
 
 
 def test_run_folder_holds_checkpoint_curve_and_metadata(tmp_path):
