@@ -280,6 +280,7 @@ class Trainer:
         # (curve score, steps, Q values, visits) of the best curve points, best first.
         self.candidates: list[tuple[float, int, np.ndarray, np.ndarray]] = []
         self.selection: list[dict] = []  # the final selection's scores, when it has run
+        self.selection_seconds = 0.0
         self._eval_env = None
         self._apply_stage()
 
@@ -425,6 +426,7 @@ class Trainer:
 
     def _select(self) -> None:
         """Evaluate the candidates again on the selection's own seeds; the best is best.npz."""
+        start = time.perf_counter()
         self.selection = []
         for curve_score, steps, values, visits in self.candidates:
             q = QTable.from_values(values, visits=visits)
@@ -436,6 +438,7 @@ class Trainer:
         self.selection[i]["selected"] = True
         _, steps, values, visits = self.candidates[i]
         self._save_best(QTable.from_values(values, visits=visits), steps)
+        self.selection_seconds = round(time.perf_counter() - start, 3)
 
     def _score(self, metrics: dict) -> float:
         """What "best" means for this module: success of shooting, or steps per collision."""
@@ -532,6 +535,7 @@ class Trainer:
             "settings": dataclasses.asdict(self.settings),
             "last": self.curve_row(-1) if self.curve else None,
             "selection": self.selection,
+            "selection_seconds": self.selection_seconds,
         }
         with atomic_path(self.out / RUN_JSON) as tmp:
             tmp.write_text(json.dumps(run, indent=2, default=_json_default))
