@@ -522,6 +522,7 @@ class Trainer:
                 self.out / CURVE_PNG,
                 title=f"{self.settings.module}, seed {self.seed}",
                 avoid=self.spec.success_event is None,
+                selection=self.selection,
             )
         run = {
             "module": self.settings.module,
@@ -593,9 +594,16 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def plot_curve(curve: list[list[float]], path: Path, title: str, avoid: bool = False) -> None:
+def plot_curve(
+    curve: list[list[float]],
+    path: Path,
+    title: str,
+    avoid: bool = False,
+    selection: list[dict] | None = None,
+) -> None:
     """Success (steps per collision for the avoider) and mean return against environment
-    steps and against wall seconds (PNG).
+    steps and against wall seconds (PNG); the final selection's re-evaluated candidates, when
+    given, are marked on the score against steps.
     """
     import matplotlib
 
@@ -612,6 +620,26 @@ def plot_curve(curve: list[list[float]], path: Path, title: str, avoid: bool = F
         axes[0, col].plot(x, data[:, 7 if avoid else 4], marker="o")
         axes[1, col].plot(x, data[:, 5], marker="o", color="tab:orange")
         axes[1, col].set_xlabel(label)
+    if selection:
+        axes[0, 0].scatter(
+            [r["steps"] for r in selection],
+            [r["score"] for r in selection],
+            marker="x",
+            color="tab:red",
+            zorder=3,
+            label="re-evaluated for the selection",
+        )
+        chosen = [r for r in selection if r.get("selected")]
+        axes[0, 0].scatter(
+            [r["steps"] for r in chosen],
+            [r["score"] for r in chosen],
+            marker="*",
+            s=160,
+            color="tab:red",
+            zorder=4,
+            label="selected (best.npz)",
+        )
+        axes[0, 0].legend(fontsize="small")
     for ax in axes[:, 0]:  # primitives in thousands, so that tick labels do not collide
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
     axes[0, 0].set_ylabel("steps per collision" if avoid else "success of shooting (%)")
