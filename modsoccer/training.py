@@ -175,12 +175,14 @@ class UnchangedActions:
 
 # Where a module's training differs from :class:`TrainSettings`' defaults. The avoider's score
 # (primitives per collision) is heavy-tailed: one episode pinned against a wall holds dozens
-# of collisions. So its greedy policy is evaluated twice as often, on twice the episodes, to
-# pick the best Q table. Its greedy policies in aliased states keep flipping, and a longer run
-# with a longer exploration phase gives more and better candidates: with 800,000 primitives
-# (epsilon to 0 over 600,000) the best Q tables of seeds 0-3 made 2.6, 3.6, 3.7 and 5.2x a
-# random policy's steps per collision (300 evaluation episodes), against 2.8, 3.3, 1.8 and
-# 2.1x (100 episodes) with 400,000.
+# of collisions. So its greedy policy is evaluated twice as often, on twice the episodes, and
+# the 8 best curve points are evaluated again on 100 episodes of their own before one becomes
+# best.npz. Its greedy policies in aliased states keep flipping, and a longer run with a longer
+# exploration phase gives more and better candidates. With 800,000 primitives (epsilon to 0
+# over 600,000) the selected Q tables of seeds 0-3 make 3.8, 3.6, 3.7 and 5.2x a random
+# policy's steps per collision (300 evaluation episodes on seeds neither training nor selection
+# saw); the best curve point alone made 2.6x for seed 0 (and 2.8, 3.3, 1.8 and 2.1x with
+# 400,000 primitives).
 MODULE_TRAINING: dict[str, dict] = {
     "shoot": {},
     "avoid": {
