@@ -179,10 +179,11 @@ class UnchangedActions:
 # the 8 best curve points are evaluated again on 100 episodes of their own before one becomes
 # best.npz. Its greedy policies in aliased states keep flipping, and a longer run with a longer
 # exploration phase gives more and better candidates. With 800,000 primitives (epsilon to 0
-# over 600,000) the selected Q tables of seeds 0-3 make 3.8, 3.6, 3.7 and 5.2x a random
+# over 600,000) the selected Q tables of seeds 0-7 make 2.9-5.2x (3.6x on average) a random
 # policy's steps per collision (300 evaluation episodes on seeds neither training nor selection
-# saw); the best curve point alone made 2.6x for seed 0 (and 2.8, 3.3, 1.8 and 2.1x with
-# 400,000 primitives).
+# saw); the best curve point alone made 2.6x for seed 0 (and 2.8, 3.3, 1.8 and 2.1x for seeds
+# 0-3 with 400,000 primitives). 1,200,000 primitives were no better (3.3, 2.9, 4.7x, seeds 0,
+# 1 and 5).
 MODULE_TRAINING: dict[str, dict] = {
     "shoot": {},
     "avoid": {
