@@ -335,8 +335,9 @@ def _paint(spans, height, width, cap, label, px, py, n, qx, qy, m, lo, hi, hlo, 
 
 @numba.njit(cache=True)
 def fill_hull(img, points, label):
-    """Colour, with ``label``, the pixels whose centres lie in the convex hull of ``points``
-    ((N, 2) pixel coordinates, centres on integers): the fill :func:`frame` uses.
+    """Draw the label image ``img`` of the convex hull of ``points`` alone ((N, 2) pixel
+    coordinates, centres on integers): ``label`` on the pixels whose centres lie inside, 0
+    elsewhere, by the fill :func:`frame` uses.
 
     Returns:
         Whether the hull spans a pixel row of the image.
@@ -353,10 +354,7 @@ def fill_hull(img, points, label):
     cap = 2  # one span per row, on an empty image
     spans = np.zeros(rows + 3 * cap * rows, np.int64)
     drawn = _paint(spans, rows, width, cap, label, hx, hy, m, hx, hy, 0, lo, hi, lo, hi, box)
-    for r in range(rows):
-        if spans[r]:
-            t = rows + 3 * cap * r
-            img[r, spans[t] : spans[t + 1] + 1] = label
+    _draw(spans, rows, cap, img)
     return drawn
 
 

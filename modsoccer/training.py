@@ -430,17 +430,20 @@ class Trainer:
     def _select(self) -> None:
         """Evaluate the candidates again on the selection's own seeds; the best is best.npz."""
         start = time.perf_counter()
-        self.selection = []
-        for curve_score, steps, values, visits in self.candidates:
-            q = QTable.from_values(values, visits=visits)
-            m = self.evaluate(self.settings.select_episodes, seed=self._select_seed, q=q)
-            self.selection.append(
-                {"steps": steps, "curve_score": curve_score, "score": self._score(m)}
-            )
+        tables = [QTable.from_values(c[2], visits=c[3]) for c in self.candidates]
+        self.selection = [
+            {
+                "steps": steps,
+                "curve_score": curve_score,
+                "score": self._score(
+                    self.evaluate(self.settings.select_episodes, seed=self._select_seed, q=q)
+                ),
+            }
+            for (curve_score, steps, _, _), q in zip(self.candidates, tables, strict=True)
+        ]
         i = int(np.argmax([r["score"] for r in self.selection]))
         self.selection[i]["selected"] = True
-        _, steps, values, visits = self.candidates[i]
-        self._save_best(QTable.from_values(values, visits=visits), steps)
+        self._save_best(tables[i], self.selection[i]["steps"])
         self.selection_seconds = round(time.perf_counter() - start, 3)
 
     def _score(self, metrics: dict) -> float:
