@@ -13,6 +13,8 @@ from dm_control.composer.observation import observable
 from dm_control.mujoco import engine
 from dm_env import specs
 
+from modsoccer import _gl
+
 
 def _unlit(physics, scene) -> None:
     """Drop the scene's lights: every material then shows its exact (emissive) rgba."""
@@ -32,13 +34,15 @@ def camera(physics, element, height: int, width: int, lit: bool = False) -> engi
 
     """
     camera_id = element if isinstance(element, str) else physics.bind(element).element_id
-    return engine.Camera(
+    cam = engine.Camera(
         physics,
         height=height,
         width=width,
         camera_id=camera_id,
         scene_callback=None if lit else _unlit,
     )
+    _gl.track(physics)  # its GL context is freed at exit even if it is never closed
+    return cam
 
 
 def render(cam: engine.Camera, segmentation: bool = False) -> np.ndarray:

@@ -39,11 +39,16 @@ def test_no_gl_at_all_says_what_to_install():
     assert "libegl1" in problem and "libosmesa6" in problem
 
 
-@pytest.mark.parametrize("value", ["bogus", "osmesa"])
-def test_command_line_exits_2_with_the_message(value, tmp_path):
-    if value == "osmesa" and _gl.ctypes.util.find_library("OSMesa"):
-        pytest.skip("libOSMesa is installed here")
-    env = dict(os.environ, MUJOCO_GL=value)
+@pytest.mark.parametrize(
+    "environ",
+    [
+        {"MUJOCO_GL": "bogus"},
+        # Where libOSMesa is missing, that is the message; where it is installed, the mismatch.
+        {"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "egl"},
+    ],
+)
+def test_command_line_exits_2_with_the_message(environ, tmp_path):
+    env = dict(os.environ, **environ)
     out = tmp_path / "x.mp4"
     proc = subprocess.run(
         [sys.executable, "-m", "modsoccer.cli", "rollout", "--steps", "2", "--video", str(out)],
@@ -56,3 +61,26 @@ def test_command_line_exits_2_with_the_message(value, tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "MUJOCO_GL" in lines[0]
     assert not out.exists()
+
+
+def test_pyopengl_platform_alone_picks_the_backend():
+    env = {"PYOPENGL_PLATFORM": "osmesa"}
+    assert _gl.select_backend(env, finder("EGL", "OSMesa")) == ("osmesa", None)
+    assert env["MUJOCO_GL"] == "osmesa"
+    _, problem = _gl.select_backend({"PYOPENGL_PLATFORM": "osmesa"}, finder("EGL"))
+    assert "PYOPENGL_PLATFORM=osmesa needs libOSMesa" in problem
+
+
+def test_pyopengl_platform_that_contradicts_mujoco_gl_is_named():
+    env = {"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "egl"}
+    backend, problem = _gl.select_backend(env, finder("EGL", "OSMesa"))
+    assert backend is None and "\n" not in problem
+    assert "PYOPENGL_PLATFORM=egl does not match MUJOCO_GL=osmesa" in problem
+    _, problem = _gl.select_backend({"PYOPENGL_PLATFORM": "glx"}, finder("EGL"))
+    assert "PYOPENGL_PLATFORM=glx does not match MUJOCO_GL=egl" in problem
+
+
+def test_installed_backends_in_order_of_preference():
+    assert _gl.installed_backends(finder("OSMesa", "EGL")) == ("egl", "osmesa")
+    assert _gl.installed_backends(finder("OSMesa")) == ("osmesa",)
+    assert _gl.installed_backends(finder()) == ()
