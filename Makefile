@@ -1,5 +1,6 @@
 # modsoccer: `make run` and `make test` set up on first use, so each is one command on a fresh
-# machine. Rendering is off-screen through EGL (Mesa's llvmpipe on a CPU-only machine).
+# machine. Rendering is off-screen through EGL (Mesa's llvmpipe on a CPU-only machine) or OSMesa;
+# the tests render through both.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
