@@ -10,6 +10,7 @@ pushing against a wall).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import dm_env
@@ -72,6 +73,10 @@ class MacroEnv:
         perceive: Turns a timestep into a :class:`Percept` (see :func:`perception.open_env`).
         space: A state space with ``encode(percept)`` and ``reset()``.
         settings: When an action ends.
+        on_primitive: Called as ``on_primitive(timestep, percept, state)`` with every timestep
+            the environment returns (the reset's, then each primitive's), for consumers that
+            show every primitive (recordings, videos). ``None``, the default, costs one test
+            a primitive: this loop is the learners' hot path.
     """
 
     def __init__(
@@ -80,11 +85,13 @@ class MacroEnv:
         perceive: Perceive,
         space,
         settings: MacroSettings | None = None,
+        on_primitive: Callable[[dm_env.TimeStep, Percept, int], None] | None = None,
     ) -> None:
         self.env = env
         self.perceive = perceive
         self.space = space
         self.settings = settings or MacroSettings()
+        self.on_primitive = on_primitive
         self.timestep: dm_env.TimeStep | None = None
         self.state: int | None = None
         self.primitives = 0  # primitives this episode
@@ -93,13 +100,17 @@ class MacroEnv:
         """Start an episode; returns its first state."""
         self.space.reset()
         self.timestep = self.env.reset()
-        self.state = self.space.encode(self.perceive(self.timestep))
+        percept = self.perceive(self.timestep)
+        self.state = self.space.encode(percept)
         self.primitives = 0
+        if self.on_primitive is not None:
+            self.on_primitive(self.timestep, percept, self.state)
         return self.state
 
     def step(self, action: int) -> MacroStep:
         """Repeat primitive ``action`` until the state changes, the cap, a stall or the end."""
         s = self.settings
+        hook = self.on_primitive
         start = self.state
         reward = 0.0
         scored = False
@@ -117,6 +128,8 @@ class MacroEnv:
                     first_collision = k - 1
             percept = self.perceive(ts)
             state = self.space.encode(percept)
+            if hook is not None:
+                hook(ts, percept, state)
             unchanged = unchanged + 1 if percept == previous else 0
             previous = percept
             if (
