@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	@if [ -n "$$CI" ] || [ "$$(id -u)" = 0 ]; then ./.ci/system-deps; fi
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q -e '.[dev,gym]'
 	@touch $(STAMP)
 
 setup: $(STAMP)
