@@ -12,6 +12,8 @@ import argparse
 import json
 import os
 import platform
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -231,8 +233,48 @@ def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
     }
 
 
+def robot_render_ms(steps: int = 300, repeats: int = 3) -> float:
+    """Milliseconds a 128 x 112 robot-camera frame takes under this process's backend."""
+    import modsoccer
+    from modsoccer.tasks.camera import camera, render
+
+    env = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
+    env.reset()
+    settings = env.task.settings
+    robot = camera(env.physics, env.task.car.camera, settings.camera_height, settings.camera_width)
+    render(robot)
+    ms = 1e3 / _best_rate(lambda: render(robot), steps, repeats)
+    env.close()
+    return ms
+
+
+def bench_backends(steps: int = 300, repeats: int = 3) -> dict:
+    """``render_ms_<backend>``: the robot frame under each installed backend, one after the
+    other in processes of their own (a process renders through one backend only).
+    """
+    from modsoccer import _gl
+
+    out = {}
+    for backend in _gl.installed_backends():
+        env = dict(os.environ, MUJOCO_GL=backend)
+        env.pop("PYOPENGL_PLATFORM", None)  # set to this process's backend
+        code = f"from modsoccer import bench; print(bench.robot_render_ms({steps}, {repeats}))"
+        proc = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+        )
+        if proc.returncode != 0:
+            last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+            raise RuntimeError(f"rendering under MUJOCO_GL={backend} failed: {last}")
+        out[f"render_ms_{backend}"] = float(proc.stdout.split()[-1])
+    return out
+
+
 # Sections of the benchmark: name -> function returning a dict of figures.
-SECTIONS: dict[str, Callable[..., dict]] = {"world": bench_world, "perception": bench_perception}
+SECTIONS: dict[str, Callable[..., dict]] = {
+    "world": bench_world,
+    "perception": bench_perception,
+    "backends": bench_backends,
+}
 
 
 def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | None = None) -> dict:

@@ -18,16 +18,16 @@ import numpy as np
 import pytest
 
 import modsoccer
-from modsoccer import _gl
+from modsoccer import _gl, bench, vision
 
 ROOT = Path(__file__).resolve().parents[1]
 CURRENT = os.environ["MUJOCO_GL"]  # chosen by modsoccer's import
 OTHER = {"egl": "osmesa", "osmesa": "egl"}[CURRENT]
 
-# The GL-dependent tests run again under the other backend: vision against MuJoCo's own
-# segmentation of rendered frames, bit-for-bit camera observations, and the video's two cameras.
+# GL-dependent tests run again under the other backend: camera observations bit for bit over
+# resets (frames made on dm_control's render thread under OSMesa) and the video's two cameras.
+# Tests of what frames show are not repeated: the backends' frames are compared pixel for pixel.
 SECOND_PASS = (
-    "tests/test_vision_segmentation.py",
     "tests/test_tasks.py::test_same_seed_same_observations_bit_for_bit",
     "tests/test_cli.py::test_rollout_writes_h264_mp4_and_no_partial",
 )
@@ -119,9 +119,11 @@ def test_backends_render_the_same_frames(tmp_path):
     assert (str(ours["backend"]), str(theirs["backend"])) == (CURRENT, OTHER)
     if str(theirs["renderer"]) != str(ours["renderer"]):
         pytest.skip(f"{CURRENT} renders on {ours['renderer']}, {OTHER} on {theirs['renderer']}")
-    # Not a comparison of blank frames: the rollout sees objects and moves.
+    # Not a comparison of blank frames: the car moves, and sees ball, goal and keeper.
     assert len({f.tobytes() for f in ours["camera"]}) > 10
-    assert len(np.unique(ours["camera"].reshape(-1, 3), axis=0)) >= 4
+    percepts = [vision.extract(frame) for frame in ours["camera"]]
+    for name in ("ball", "goal", "keeper"):
+        assert any(getattr(p, name) is not None for p in percepts), name
     for key in ("camera", "segmentation", "overview"):
         assert ours[key].shape == theirs[key].shape, key
         assert np.array_equal(ours[key], theirs[key]), f"{key}: {CURRENT} and {OTHER} differ"
@@ -137,6 +139,13 @@ def test_rendering_tests_pass_under_the_other_backend():
     summary = proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else ""
     assert proc.returncode == 0, f"under MUJOCO_GL={OTHER}:\n{proc.stdout[-3000:]}"
     assert "passed" in summary and "skipped" not in summary, summary
+
+
+def test_bench_times_the_robot_frame_under_each_installed_backend():
+    require(OTHER)
+    figures = bench.bench_backends(steps=3, repeats=1)
+    assert set(figures) == {"render_ms_egl", "render_ms_osmesa"}
+    assert all(ms > 0 for ms in figures.values())
 
 
 if __name__ == "__main__":
