@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "modsoccer.training",
     "modsoccer.evaluation",
     "modsoccer.bench",
+    "modsoccer.recording",
 )
 
 

@@ -1,0 +1,137 @@
+"""Who acts in a recording or a video: a learned module's run, a coordinator, or a scripted
+policy; and the command-line options that choose one (``--run DIR [--method M] | --policy P``).
+
+Coordinators register in :data:`METHODS` (``--method M`` with ``--run`` at a reproduce run):
+each entry is a function ``(run_dir, which) -> Decider`` (see :class:`modsoccer.playback.Decider`)
+whose ``space`` is the composite state space it encodes percepts with and whose ``values``
+names one row per module and one for the coordinator (``{"shoot", "avoid", "coordinator"}``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from modsoccer.errors import UsageError
+from modsoccer.macro import MacroSettings
+from modsoccer.playback import Decider, Scripted, task_space
+from modsoccer.states import StateSpace
+
+# Coordination methods by name, each ``(run_dir, which) -> Decider``: filled in by the
+# coordination package as its methods land (``register_method``).
+METHODS: dict[str, Callable[[Path, str], Decider]] = {}
+
+
+def register_method(name: str, factory: Callable[[Path, str], Decider]) -> None:
+    """Make ``--method name`` build its decider with ``factory(run_dir, which)``."""
+    METHODS[name] = factory
+
+
+class ModuleDecider:
+    """A behaviour module's training run, acting greedily as ``modsoccer evaluate`` does.
+
+    One :func:`modsoccer.training.greedy_policy` serves all episodes, as in
+    :func:`modsoccer.evaluation.evaluate_run`, so that a recording or video of
+    ``--run R --seed S`` shows the very episodes that ``evaluate --run R --seed S`` scores;
+    it sets aside the actions that left the state unchanged, as evaluation does.
+
+    Args:
+        run_dir: The training run's folder.
+        which: ``last`` (the checkpoint's table) or ``best``.
+    """
+
+    def __init__(self, run_dir: str | Path, which: str = "best") -> None:
+        from modsoccer.modules import MODULES, make_space
+        from modsoccer.training import greedy_policy, load_run
+
+        settings, q, run = load_run(run_dir, which)
+        self.module = settings.module
+        self.name = f"{self.module} module ({which} of {Path(run_dir).name})"
+        self.q = q
+        self.space: StateSpace = make_space(MODULES[self.module])
+        self.perception = settings.perception
+        self.macro: MacroSettings = settings.macro
+        self.seconds = settings.episode_seconds or MODULES[self.module].episode_seconds
+        self.run = {"run": str(run_dir), "which": which, "q_steps": run.get("q_steps")}
+        self._policy = greedy_policy(q)
+
+    def reset(self) -> None:
+        """Nothing to forget: the greedy policy is evaluation's, one for all episodes."""
+
+    def act(self, state: int) -> int:  # noqa: D102
+        return int(self._policy(state))
+
+    def values(self, state: int) -> dict[str, np.ndarray]:  # noqa: D102
+        return {self.module: np.array(self.q.values[state], dtype=float)}
+
+
+def scripted(name: str, seed: int, task: str, perception: str = "camera") -> Scripted:
+    """A scripted policy of :data:`modsoccer.policies.POLICIES`, seeded as ``rollout`` seeds it."""
+    from modsoccer.policies import POLICIES
+
+    if name not in POLICIES:
+        raise UsageError(f"unknown policy {name!r}: choose one of {', '.join(POLICIES)}")
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
+    return Scripted(name, POLICIES[name](rng), task_space(task), perception)
+
+
+def add_source_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that choose who acts, and where: shared by ``record`` and ``video``."""
+    who = parser.add_mutually_exclusive_group(required=True)
+    who.add_argument(
+        "--run", help="a training run folder (a module, or with --method a coordinator)"
+    )
+    who.add_argument("--policy", help="a scripted policy: random or chase")
+    parser.add_argument(
+        "--method", default=None, help="coordination method of the run at --run (reproduce runs)"
+    )
+    parser.add_argument(
+        "--which", default="best", choices=("best", "last"), help="Q table of --run (default best)"
+    )
+    parser.add_argument("--task", required=True, help="shoot, avoid or shoot_avoid")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the episodes")
+    parser.add_argument("--episodes", type=int, default=1, help="episodes to play")
+    parser.add_argument(
+        "--seconds", type=float, default=None, help="episode time limit (default: the source's)"
+    )
+    parser.add_argument(
+        "--perception",
+        default=None,
+        help="camera or projected: what the decider sees (default: what it was trained with; "
+        "camera for a scripted policy)",
+    )
+
+
+def source_from_args(args: argparse.Namespace) -> Decider | Scripted:
+    """The decider or scripted policy that ``args`` (see :func:`add_source_arguments`) name."""
+    from modsoccer.perception import check_perception
+    from modsoccer.tasks import TASKS
+
+    if args.task not in TASKS:
+        raise UsageError(f"unknown task {args.task!r}: choose one of {', '.join(TASKS)}")
+    if args.episodes < 1:
+        raise UsageError(f"--episodes must be a positive number, got {args.episodes}")
+    if args.seconds is not None and not args.seconds > 0:
+        raise UsageError(f"--seconds must be positive, got {args.seconds}")
+    if args.perception is not None:
+        check_perception(args.perception)
+    if args.policy is not None:
+        if args.method is not None:
+            raise UsageError("--method needs --run (a coordinator's run), not --policy")
+        return scripted(args.policy, args.seed, args.task, args.perception or "camera")
+    run_dir = Path(args.run)
+    if not run_dir.is_dir():
+        raise UsageError(f"--run {run_dir} is not a folder")
+    if args.method is None:
+        source: Decider = ModuleDecider(run_dir, args.which)
+    elif args.method in METHODS:
+        source = METHODS[args.method](run_dir, args.which)
+    else:
+        known = ", ".join(sorted(METHODS)) or "none has landed yet"
+        raise UsageError(f"unknown --method {args.method!r}: known are {known}")
+    if args.perception is not None:
+        source.perception = args.perception
+    return source
