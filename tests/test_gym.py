@@ -194,7 +194,7 @@ def test_macro_variant_steps_as_macro_env_does():
 @needs_gym
 def test_render_gives_the_lit_overview():
     env = gymnasium.make("modsoccer/Avoid-v0", render_mode="rgb_array", render_width=160)
-    obs, _ = env.reset(seed=0)
+    env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (280, 160, 3) and frame.dtype == np.uint8
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 5  # field, lines, walls, robot
