@@ -9,6 +9,7 @@ for one core.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -233,8 +234,11 @@ def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
     }
 
 
-def robot_render_ms(steps: int = 300, repeats: int = 3) -> float:
-    """Milliseconds a 128 x 112 robot-camera frame takes under this process's backend."""
+def _render_worker(steps: int) -> None:
+    """Once ready (a first line out), time ``steps`` robot-camera frames for each line read
+    from stdin, printing milliseconds a frame, until stdin closes: :func:`bench_backends` runs
+    one under each backend.
+    """
     import modsoccer
     from modsoccer.tasks.camera import camera, render
 
@@ -243,30 +247,68 @@ def robot_render_ms(steps: int = 300, repeats: int = 3) -> float:
     settings = env.task.settings
     robot = camera(env.physics, env.task.car.camera, settings.camera_height, settings.camera_width)
     render(robot)
-    ms = 1e3 / _best_rate(lambda: render(robot), steps, repeats)
+    print("ready", flush=True)
+    for _ in sys.stdin:
+        start = time.perf_counter()
+        for _ in range(steps):
+            render(robot)
+        print(1e3 * (time.perf_counter() - start) / steps, flush=True)
     env.close()
-    return ms
 
 
 def bench_backends(steps: int = 300, repeats: int = 3) -> dict:
-    """``render_ms_<backend>``: the robot frame under each installed backend, one after the
-    other in processes of their own (a process renders through one backend only).
+    """``render_ms_<backend>``: the 128 x 112 robot frame under each installed backend.
+
+    A process renders through one backend only, so each backend's frames are timed in a
+    process of its own; the processes take turns, repeat by repeat, so that a shared machine's
+    drifting load falls on both alike, and the best repeat of each is kept.
     """
     from modsoccer import _gl
 
-    out = {}
-    for backend in _gl.installed_backends():
-        env = dict(os.environ, MUJOCO_GL=backend)
-        env.pop("PYOPENGL_PLATFORM", None)  # set to this process's backend
-        code = f"from modsoccer import bench; print(bench.robot_render_ms({steps}, {repeats}))"
-        proc = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
-        )
-        if proc.returncode != 0:
-            last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
-            raise RuntimeError(f"rendering under MUJOCO_GL={backend} failed: {last}")
-        out[f"render_ms_{backend}"] = float(proc.stdout.split()[-1])
-    return out
+    workers = {}
+    try:
+        for backend in _gl.installed_backends():
+            env = dict(os.environ, MUJOCO_GL=backend)
+            env.pop("PYOPENGL_PLATFORM", None)  # set to this process's backend
+            workers[backend] = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-c",
+                    f"from modsoccer import bench; bench._render_worker({steps})",
+                ],
+                env=env,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+
+        def reply(backend: str, ask: bool) -> str:
+            worker = workers[backend]
+            try:
+                if ask:
+                    worker.stdin.write("\n")
+                    worker.stdin.flush()
+                line = worker.stdout.readline()
+            except BrokenPipeError:  # the worker has died
+                line = ""
+            if not line:
+                last = (worker.stderr.read().strip().splitlines() or ["no message"])[-1]
+                raise RuntimeError(f"rendering under MUJOCO_GL={backend} failed: {last}")
+            return line
+
+        for backend in workers:  # all built and warm before any is timed
+            reply(backend, ask=False)
+        best = dict.fromkeys(workers, float("inf"))
+        for _ in range(repeats):
+            for backend in workers:
+                best[backend] = min(best[backend], float(reply(backend, ask=True)))
+    finally:
+        for worker in workers.values():
+            with contextlib.suppress(BrokenPipeError):
+                worker.stdin.close()
+            worker.wait(timeout=60)
+    return {f"render_ms_{backend}": ms for backend, ms in best.items()}
 
 
 # Sections of the benchmark: name -> function returning a dict of figures.

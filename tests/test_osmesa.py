@@ -148,5 +148,11 @@ def test_bench_times_the_robot_frame_under_each_installed_backend():
     assert all(ms > 0 for ms in figures.values())
 
 
+def test_bench_names_the_backend_that_fails(monkeypatch):
+    monkeypatch.setattr(_gl, "installed_backends", lambda: ("bogus",))
+    with pytest.raises(RuntimeError, match="rendering under MUJOCO_GL=bogus failed: .*bogus"):
+        bench.bench_backends(steps=3, repeats=1)
+
+
 if __name__ == "__main__":
     np.savez(sys.argv[1], **render_frames())
