@@ -498,12 +498,14 @@ def _costs(
     X: np.ndarray, centres: np.ndarray, covariances: np.ndarray, distance: str
 ) -> np.ndarray:
     """``(n, m)`` assignment costs; ``covariances`` positive definite unless ``"euclidean"``."""
-    diff = X[None, :, :] - centres[:, None, :]  # (m, n, d)
+    d = X.shape[1]
+    # Feature by feature on (n, m) arrays: the fastest layout for the few features clustered.
+    diff = [X[:, [a]] - centres[None, :, a] for a in range(d)]
     if distance == "euclidean":
-        return np.sqrt(np.sum(diff**2, axis=-1)).T
+        return np.sqrt(sum(da**2 for da in diff))
     chol = np.linalg.cholesky(covariances)
-    whiten = np.linalg.inv(chol)  # |L^-1 (x - z)|^2 is the squared Mahalanobis distance.
-    squared = np.sum((diff @ np.swapaxes(whiten, 1, 2)) ** 2, axis=-1).T
+    whiten = np.linalg.inv(chol)  # lower triangular; |L^-1 (x - z)|^2 is the squared distance.
+    squared = sum(sum(whiten[:, a, b] * diff[b] for b in range(a + 1)) ** 2 for a in range(d))
     if distance == "mahalanobis_plain":
         return np.sqrt(squared)
     # The log-volume term stops a wide cluster from taking its narrower neighbours' points.
@@ -515,12 +517,20 @@ def _moments(
     X: np.ndarray, w: np.ndarray, labels: np.ndarray, m: int
 ) -> tuple[_Model, np.ndarray, np.ndarray]:
     """Weighted means and covariances of the ``m`` clusters, their weights and member counts."""
-    onehot = np.zeros((len(X), m))
-    onehot[np.arange(len(X)), labels] = w
-    weight = onehot.sum(axis=0)
-    centres = (onehot.T @ X) / weight[:, None]
+
+    # Sums by bincount rather than matrix products: BLAS threads only contend at these sizes.
+    def per_cluster(values: np.ndarray) -> np.ndarray:
+        return np.bincount(labels, weights=values, minlength=m)
+
+    weight = per_cluster(w)
+    d = X.shape[1]
+    centres = np.column_stack([per_cluster(w * X[:, a]) for a in range(d)]) / weight[:, None]
+    wdiff = w[:, None] * (X - centres[labels])
     diff = X - centres[labels]
-    covariances = np.array([(onehot[:, [j]] * diff).T @ diff for j in range(m)])
+    covariances = np.empty((m, d, d))
+    for a in range(d):
+        for b in range(a, d):
+            covariances[:, a, b] = covariances[:, b, a] = per_cluster(wdiff[:, a] * diff[:, b])
     covariances /= weight[:, None, None]
     counts = np.bincount(labels[w > 0], minlength=m)
     return _Model(centres, covariances), weight, counts
