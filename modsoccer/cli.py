@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "modsoccer.evaluation",
     "modsoccer.bench",
     "modsoccer.recording",
+    "modsoccer.videos",
 )
 
 

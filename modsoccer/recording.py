@@ -432,6 +432,12 @@ def add_parser(subparsers) -> None:
         "--flat-overview", action="store_true", help="overview without lights and shadows (faster)"
     )
     p.add_argument("--jpeg-quality", type=int, default=d.jpeg_quality, help="JPEG quality, 0-100")
+    p.add_argument(
+        "--chunk-kib",
+        type=int,
+        default=d.chunk_size >> 10,
+        help="KiB of messages a chunk holds: what a killed recording loses at most",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(handler=run)
 
@@ -467,11 +473,18 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.jpeg_quality <= 100:
         raise UsageError(f"--jpeg-quality must lie in [0, 100], got {args.jpeg_quality}")
+    if args.chunk_kib < 1:
+        raise UsageError(f"--chunk-kib must be positive, got {args.chunk_kib}")
+    if not str(args.out).endswith(".mcap"):
+        raise UsageError(f"--out {args.out} must end in .mcap")
     check_writable(args.out)
     source = source_from_args(args)
     overview = None if args.no_overview else OverviewSettings(lit=not args.flat_overview)
     settings = dataclasses.replace(
-        RecordSettings(), jpeg_quality=args.jpeg_quality, overview=overview
+        RecordSettings(),
+        jpeg_quality=args.jpeg_quality,
+        overview=overview,
+        chunk_size=args.chunk_kib << 10,
     )
     summary = record(source, args.task, args.seed, args.episodes, args.out, settings, args.seconds)
     _print(summary, args.json)
