@@ -121,7 +121,10 @@ def free_tracked_contexts() -> None:
     """
     current = threading.current_thread()
     for context in list(_tracked):
-        if context.thread not in (None, current):  # None: already freed
+        thread = context.thread  # None once freed
+        # A process forked from the one that made the context has no such thread alive: the
+        # free would wait for it for ever.
+        if thread is not None and thread is not current and thread.is_alive():
             context._free_unconditionally()
 
 
