@@ -233,6 +233,8 @@ def test_integer_weights_equal_repeated_points():
     np.testing.assert_array_equal(np.repeat(weighted.labels_, counts), repeated.labels_)
     np.testing.assert_allclose(weighted.cluster_centers_, repeated.cluster_centers_)
     assert weighted.inertia_ == pytest.approx(repeated.inertia_)
+    labels = ISODATA(3, random_state=0).fit_predict(X, sample_weight=counts)
+    np.testing.assert_array_equal(labels, weighted.labels_)
 
 
 def test_zero_weight_points_are_labelled_but_move_nothing():

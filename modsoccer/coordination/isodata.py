@@ -27,8 +27,8 @@ from modsoccer.errors import UsageError
 DISTANCES: tuple[str, ...] = ("euclidean", "mahalanobis", "mahalanobis_plain")
 
 _AUTO_N_INIT = 10
-"""Restarts from random data points when ``n_init="auto"``: on two long parallel clusters the
-Mahalanobis fit reaches the right partition from only some starts (docs/decisions.md)."""
+"""Restarts from random data points when ``n_init="auto"``: on two long parallel clusters 76 %
+of single starts found the partition, every fit of 3 or 10 (docs/decisions.md)."""
 
 
 @dataclass(frozen=True)
@@ -86,8 +86,8 @@ class ISODATA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, ClusterMixin, B
     - ``"mahalanobis"`` (default): ``(x - z)' C^-1 (x - z) + ln det(2 pi C)``, the squared
       Mahalanobis distance plus the cluster's log-volume (``-2 ln`` of the Gaussian density).
       Without the volume term a wide cluster takes the points of its narrow neighbours: on
-      three blobs of spreads 1, 1 and 3 the plain distance scored ARI 0.44-0.52, this one
-      0.94-0.97 (docs/decisions.md).
+      three blobs of spreads 1, 1 and 3 the plain distance scored ARI 0.43-0.51, this one
+      0.91-0.93 as a full-covariance Gaussian mixture did (docs/decisions.md).
     - ``"mahalanobis_plain"``: ``sqrt((x - z)' C^-1 (x - z))``, the distance alone.
 
     One run, from initial centres (``Nc`` of them, each with the whole data's covariance):
@@ -115,7 +115,9 @@ class ISODATA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, ClusterMixin, B
     A run also stops once two iterations in a row changed no label and no cluster. The final
     labels are the assignment to the final centres, so :meth:`predict` on the training points
     returns :attr:`labels_`. Of ``n_init`` runs the one whose number of clusters is nearest
-    ``n_clusters`` wins, ties broken by the lower objective :attr:`inertia_`.
+    ``n_clusters`` wins, ties broken by the lower objective :attr:`inertia_`. Clusters keep
+    the order of the centres they came from (a split's halves in its place, merges at the
+    end); ``predict(init)`` gives the cluster each given start falls in at the end.
 
     Args:
         n_clusters: ``K``, the desired number of clusters.
@@ -266,11 +268,6 @@ class ISODATA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, ClusterMixin, B
     def _n_features_out(self) -> int:
         """Output features of :meth:`transform` (scikit-learn's feature-names hook)."""
         return self.cluster_centers_.shape[0]
-
-    def __sklearn_tags__(self):  # noqa: D105 - scikit-learn's hook
-        tags = super().__sklearn_tags__()
-        tags.input_tags.allow_nan = False
-        return tags
 
     # -- one run -----------------------------------------------------------------------------
 
