@@ -102,7 +102,9 @@ class ISODATA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, ClusterMixin, B
     5. Split: a cluster's spread ``sigma_j`` is its standard deviation along its principal
        axis (the largest eigenvalue's root; T&G's largest per-coordinate deviation when the
        cluster is axis-aligned). Cluster ``j`` splits when ``sigma_j > split_std`` and either
-       ``D_j > D`` with more than ``2 (min_cluster_size + 1)`` members, or ``Nc <= K / 2``.
+       ``D_j > D`` with more than ``2 (min_cluster_size + 1)`` members, or ``Nc <= K / 2``;
+       never one with fewer than ``2 min_cluster_size`` members, whose halves the next
+       discard would undo.
        With ``split_std=None`` the widest clusters split instead, as many as ``Nc`` is short
        of ``K``. The halves start at ``z +- split_factor * sigma_j`` along that axis, each
        with the parent's covariance less the offset's share, so that the pair keeps the
