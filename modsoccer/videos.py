@@ -43,6 +43,8 @@ class VideoSettings:
         lit: Render the overview with lights, shadows and multisampling.
         linger: Seconds an event (goal, collision) stays on screen: one 0.1 s frame is too
             short to read.
+        preset: libx264's preset: ``veryfast`` encodes these frames about 3x faster than the
+            default ``medium`` for about 8 % more bytes.
     """
 
     panel_height: int = 448
@@ -50,6 +52,7 @@ class VideoSettings:
     text_height: int = 272
     lit: bool = True
     linger: float = 1.0
+    preset: str = "veryfast"
 
     def overview(self, robot_shape: tuple[int, int]) -> OverviewSettings:
         """The overview's settings, for a robot camera of ``(height, width)``."""
@@ -207,7 +210,7 @@ def video(
             yield compose(step)
 
     start = time.perf_counter()
-    n = write_mp4(out, frames(), fps=fps)
+    n = write_mp4(out, frames(), fps=fps, preset=settings.preset)
     wall = time.perf_counter() - start
     return {
         "task": task,
@@ -255,3 +258,46 @@ def run(args: argparse.Namespace) -> int:
     summary = video(source, args.task, args.seed, args.episodes, args.out, settings, args.seconds)
     print(json.dumps(summary) if args.json else " ".join(f"{k}={v}" for k, v in summary.items()))
     return 0
+
+
+def frame_costs(frames: int = 60, seed: int = 0) -> dict:
+    """Milliseconds a video frame costs, by stage, on ``frames`` steps of the chaser in
+    ``shoot_avoid``: playing with the lit, the flat and no overview, composing, encoding.
+    """
+    import tempfile
+    from pathlib import Path
+
+    import modsoccer
+    from modsoccer.deciders import scripted
+    from modsoccer.io.video import write_mp4
+    from modsoccer.playback import play
+
+    settings = VideoSettings()
+    seconds = frames / 10
+
+    def played(overview):
+        start = time.perf_counter()
+        steps = list(
+            play(scripted("chase", seed, "shoot_avoid"), "shoot_avoid", seed, 1, overview, seconds)
+        )
+        return steps, 1e3 * (time.perf_counter() - start) / len(steps)
+
+    out: dict = {}
+    _, out["play_no_overview_ms"] = played(None)
+    robot = (112, 128)  # the robot camera's (height, width), TaskSettings' default
+    _, out["play_flat_overview_ms"] = played(replace(settings, lit=False).overview(robot))
+    steps, out["play_lit_overview_ms"] = played(settings.overview(robot))
+    compose = Composer(settings, "chase", 1, tuple(modsoccer.ACTIONS), str, 10.0)
+    start = time.perf_counter()
+    images = [compose(step) for step in steps]
+    out["compose_ms"] = 1e3 * (time.perf_counter() - start) / len(images)
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        write_mp4(Path(folder) / "v.mp4", images, fps=10.0, preset=settings.preset)
+        out["encode_ms"] = 1e3 * (time.perf_counter() - start) / len(images)
+    out["frames"] = len(images)
+    return {k: round(v, 1) if isinstance(v, float) else v for k, v in out.items()}
+
+
+if __name__ == "__main__":
+    print(json.dumps(frame_costs()))

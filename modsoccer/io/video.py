@@ -11,13 +11,17 @@ import numpy as np
 from modsoccer.io.atomic import atomic_path
 
 
-def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float) -> int:
+def write_mp4(
+    path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float, preset: str = "medium"
+) -> int:
     """Encode RGB frames into an MP4 at ``path``, atomically.
 
     Args:
         path: Output file. Written as ``path.partial`` and renamed when the encoder closes.
         frames: (H, W, 3) uint8 images, all the same size; H and W must be even (yuv420p).
         fps: Frames per second.
+        preset: libx264's speed preset (``medium`` is its default; ``veryfast`` encodes a
+            1280 x 720 frame about 3x faster for about 8 % more bytes).
 
     Returns:
         The number of frames written.
@@ -41,7 +45,7 @@ def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float)
             codec="libx264",
             pix_fmt_out="yuv420p",
             macro_block_size=1,
-            output_params=["-f", "mp4"],
+            output_params=["-f", "mp4", "-preset", preset],
             ffmpeg_log_level="error",
         )
         writer.send(None)  # start the encoder
