@@ -28,8 +28,10 @@ class OverviewSettings:
         width: Frame width, pixels (at most the model's offscreen width, 1280).
         lit: Shade with MuJoCo's lights, shadows and multisampling; ``False`` renders the
             flat, emissive look of the robot camera, at about a sixth of the cost.
-        shadow_size: Shadow map size, pixels (0: no shadows). 2048 against 4096 saves a
-            third of the frame for shadows that look the same at this size.
+        shadow_size: Shadow map size, pixels (0: no shadows). Its fill dominates the frame
+            on llvmpipe (768 x 448, 4x MSAA: 19 ms without shadows, 37 / 84 / 146 ms with a
+            1024 / 2048 / 4096 map on a loaded 2-core machine); 1024 draws soft but clear
+            shadows at this size.
         samples: Multisamples (anti-aliasing), 0 for none.
         emission: Emission of every material in the overview (the robot's view uses 1).
         ambient: Ambient light of the headlight, per colour channel.
@@ -39,7 +41,7 @@ class OverviewSettings:
     height: int = 448
     width: int = 768
     lit: bool = True
-    shadow_size: int = 2048
+    shadow_size: int = 1024
     samples: int = 4
     emission: float = 0.25
     ambient: float = 0.35
@@ -160,8 +162,8 @@ def main() -> None:
         "flat": dataclasses.replace(base, lit=False),
         "lit, no shadow, no MSAA": dataclasses.replace(base, shadow_size=0, samples=0),
         "lit, 4x MSAA, no shadow": dataclasses.replace(base, shadow_size=0),
-        "lit, 4x MSAA, shadow 1024": dataclasses.replace(base, shadow_size=1024),
-        "lit, 4x MSAA, shadow 2048 (default)": base,
+        "lit, 4x MSAA, shadow 1024 (default)": base,
+        "lit, 4x MSAA, shadow 2048": dataclasses.replace(base, shadow_size=2048),
         "lit, 4x MSAA, shadow 4096": dataclasses.replace(base, shadow_size=4096),
     }
     print(f"overview {base.width} x {base.height}, ms a frame:")
