@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from modsoccer.macro import MacroEnv
+from modsoccer.macro import MacroEnv, MacroSettings
 
 Policy = Callable[[int], int]
 
@@ -125,24 +125,32 @@ def evaluate_run(
 ) -> dict:
     """Greedy evaluation of a training run's Q table on its module's task."""
     from modsoccer.errors import UsageError
+    from modsoccer.learning.greedy import greedy_policy
+    from modsoccer.learning.runfolder import load_run
     from modsoccer.modules import MODULES, module_env
-    from modsoccer.training import greedy_policy, load_run
 
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
-    settings, q, run = load_run(run_dir, which)
-    perception = perception or settings.perception
+    run = load_run(run_dir, which)
+    if run.record.get("kind", "module") != "module":
+        raise UsageError(f"{run_dir} is not a module's training run: evaluate it with its own tool")
+    settings = run.settings
+    perception = perception or settings["perception"]
     macro = module_env(
-        MODULES[settings.module], seed, perception, settings.episode_seconds, settings.macro
+        MODULES[settings["module"]],
+        seed,
+        perception,
+        settings["episode_seconds"],
+        MacroSettings(**settings["macro"]),
     )
-    metrics = evaluate_policy(macro, greedy_policy(q), episodes)
+    metrics = evaluate_policy(macro, greedy_policy(run.q), episodes)
     return {
-        "module": settings.module,
+        "module": settings["module"],
         "run": str(run_dir),
         "which": which,
         "perception": perception,
         "seed": seed,
-        "train_steps": run["q_steps"],
+        "train_steps": run.record["q_steps"],
         **metrics,
     }
 

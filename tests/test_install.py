@@ -46,7 +46,12 @@ def test_wheel_installs_tasks_and_mjcf_under_the_package(tmp_path):
         timeout=300,
     )
     assert not (target / "tasks").exists() and not (target / "mjcf").exists()
+    packages = sorted(
+        ".".join(p.parent.relative_to(ROOT).parts)
+        for p in (ROOT / "modsoccer").rglob("__init__.py")
+    )
     code = (
+        f"import importlib; [importlib.import_module(p) for p in {packages!r}];"
         "import modsoccer, modsoccer.tasks, modsoccer.assets as a;"
         "p = a.mjcf_path('car');"
         f"assert str(p).startswith(r'{target}'), p;"

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from modsoccer.cli import main
-from modsoccer.training import CHECKPOINT, Trainer, TrainSettings, load_run
+from modsoccer.learning.runfolder import CHECKPOINT
+from modsoccer.training import Trainer, TrainSettings, load_run
 
 PERCEPTION = "projected"
 
@@ -101,7 +102,7 @@ def test_final_selection_keeps_the_best_re_evaluated_candidate(tmp_path):
     assert chosen["score"] == max(scores) and chosen["curve_score"] < curve_scores[0]
     _, best, run = load_run(tmp_path / "r", "best")
     assert run["q_steps"] == chosen["steps"]
-    again = trainer.evaluate(4, seed=trainer._select_seed, q=best)
+    again = trainer.evaluate(4, seed=trainer.seeds.select, q=best)
     assert again["mean_steps_to_collision"] == chosen["score"]
 
 
@@ -171,12 +172,12 @@ def test_evaluate_prints_success_pct_json(tmp_path, capsys):
 
 def test_evaluate_refuses_a_folder_that_is_no_run(tmp_path, capsys):
     assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2"]) == 2
-    assert "is not a training run" in capsys.readouterr().err
+    assert "is not a learning run" in capsys.readouterr().err
 
 
 def test_greedy_policy_sets_aside_an_action_that_changed_nothing():
+    from modsoccer.learning.greedy import greedy_policy
     from modsoccer.learning.qtable import QTable
-    from modsoccer.training import greedy_policy
 
     q = QTable.from_values(np.array([[0.1, 0.5, 0.3], [0.9, 0.0, 0.0]]))
     policy = greedy_policy(q)
@@ -238,7 +239,7 @@ def test_training_behaviour_sets_aside_stalled_actions_like_the_greedy_policy(re
     )
     trainer.q.values[0] = [0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0]
     fake = _StallingMacro(episode_actions=9)
-    trainer.macro = fake
+    trainer.learner.macro = fake
     trainer.settings = dataclasses.replace(trainer.settings, alpha=0.0, alpha_min=0.0)
     trainer._episode()
     if retry:

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from modsoccer.errors import UsageError
+from modsoccer.faults import crash_point
 
 PARTIAL_SUFFIX = ".partial"
 
@@ -54,7 +55,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     partial = final.with_name(final.name + PARTIAL_SUFFIX)
     try:
         yield partial
+        crash_point(f"write:{final.name}")
         os.replace(partial, final)
+        crash_point(f"wrote:{final.name}")
     finally:
         if partial.exists():
             partial.unlink()
