@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import threading
+import weakref
 
 import pytest
 
@@ -84,3 +86,47 @@ def test_installed_backends_in_order_of_preference():
     assert _gl.installed_backends(finder("OSMesa", "EGL")) == ("egl", "osmesa")
     assert _gl.installed_backends(finder("OSMesa")) == ("osmesa",)
     assert _gl.installed_backends(finder()) == ()
+
+
+class FakeContext:
+    """Stands for a dm_control GL context: the thread its calls run on, and its free."""
+
+    def __init__(self, thread):
+        self.thread = thread
+        self.freed = False
+
+    def _free_unconditionally(self):
+        self.freed = True
+
+
+def test_exit_hook_frees_only_contexts_on_a_live_thread_of_their_own(monkeypatch):
+    monkeypatch.setattr(_gl, "_tracked", weakref.WeakSet())
+    stop = threading.Event()
+    live = threading.Thread(target=stop.wait)
+    live.start()
+    dead = threading.Thread(target=lambda: None)  # as a forked child sees its parent's threads
+    dead.start()
+    dead.join()
+    contexts = {
+        "offloaded": FakeContext(live),  # OSMesa: calls run on a worker thread
+        "passthrough": FakeContext(threading.current_thread()),  # EGL: the calling thread
+        "freed": FakeContext(None),
+        "orphaned": FakeContext(dead),
+    }
+    try:
+        for context in contexts.values():
+            _gl._tracked.add(context)
+        _gl.free_tracked_contexts()
+    finally:
+        stop.set()
+        live.join()
+    assert {name for name, c in contexts.items() if c.freed} == {"offloaded"}
+
+
+def test_exit_hook_runs_before_concurrent_futures_stops_its_workers():
+    # threading runs its exit hooks last registered first.
+    hooks = [getattr(h, "func", h) for h in threading._threading_atexits]
+    assert _gl.free_tracked_contexts in hooks
+    from concurrent.futures import thread as futures_thread
+
+    assert hooks.index(futures_thread._python_exit) < hooks.index(_gl.free_tracked_contexts)

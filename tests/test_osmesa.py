@@ -109,18 +109,6 @@ def test_a_script_that_never_closes_its_environment_ends_quietly(backend):
     assert proc.stderr == ""
 
 
-def test_a_process_forked_after_rendering_still_exits():
-    """A forked child has none of its parent's threads: freeing the contexts made there must
-    not wait for their render thread."""
-    require("osmesa")
-    script = UNCLOSED + (
-        "import os, sys\nif os.fork() == 0:\n    sys.exit(0)\nos.wait()\nprint('parent')\n"
-    )
-    proc = run_under("osmesa", ["-c", script], timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split()[-1] == "parent"
-
-
 def test_backends_render_the_same_frames(tmp_path):
     require(OTHER)
     out = tmp_path / "frames.npz"
