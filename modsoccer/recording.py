@@ -29,6 +29,7 @@ import datetime
 import json
 import math
 import sys
+import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -386,6 +387,7 @@ def record(
     log = McapLog(out, chunk_size=settings.chunk_size, compression=settings.compression)
     recorder = Recorder(log, settings, tuple(modsoccer.ACTIONS))
     primitives = collisions = 0
+    start = time.perf_counter()
     try:
         log.metadata("run", run_metadata(source, task, seed, episodes))
         for step in play(source, task, seed, episodes, settings.overview, seconds):
@@ -412,6 +414,7 @@ def record(
         "messages": log.messages,
         "out": str(path),
         "bytes": path.stat().st_size,
+        "wall_seconds": round(time.perf_counter() - start, 2),
     }
 
 
