@@ -98,7 +98,10 @@ class Overview:
         if not s.lit:
             self._camera = camera(physics, "overview", s.height, s.width, lit=True)
             return
+        from modsoccer import _gl
+
         self._own = _OwnContexts(physics, s)
+        _gl.track(self._own)  # freed at exit even if never closed (OSMesa needs it freed early)
         self._camera = engine.Camera(
             self._own, s.height, s.width, camera_id="overview", scene_callback=self._shade
         )

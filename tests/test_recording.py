@@ -111,10 +111,12 @@ def test_module_run_plays_the_episodes_evaluate_scores(shoot_run):
 def test_scripted_policy_plays_as_rollout_does():
     from modsoccer.rollout import RolloutSettings, rollout
 
-    steps = list(play(scripted("chase", 4, "shoot"), "shoot", 4, 1, seconds=None))
-    summary = rollout(RolloutSettings(task="shoot", seed=4, steps=len(steps) - 1))
-    assert summary["goals"] == sum(s.scored for s in steps)
-    assert summary["return"] == pytest.approx(steps[-1].ret)
+    steps = list(play(scripted("chase", 9, "shoot"), "shoot", 9, 1))
+    assert steps[-1].scored and steps[-1].last  # seed 9's chaser scores, at primitive 73
+    goal = steps[-1].t
+    summary = rollout(RolloutSettings(task="shoot", seed=9, steps=goal))
+    assert (summary["goals"], summary["return"]) == (1, pytest.approx(steps[-1].ret))
+    assert rollout(RolloutSettings(task="shoot", seed=9, steps=goal - 1))["goals"] == 0
     assert all(s.values == {} and s.decided for s in steps[1:])
 
 
@@ -343,3 +345,22 @@ def test_record_and_recover_have_help(capsys):
             main([command, "--help"])
         assert done.value.code == 0
     assert "--out" in capsys.readouterr().out
+
+
+def test_the_same_seed_records_the_same_messages(tmp_path):
+    def messages(name: str) -> list:
+        out = tmp_path / name
+        record(
+            scripted("random", 7, "shoot"),
+            "shoot",
+            7,
+            1,
+            str(out),
+            RecordSettings(overview=None),
+            1.5,
+        )
+        with open(out, "rb") as f:
+            return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages()]
+
+    first, second = messages("a.mcap"), messages("b.mcap")
+    assert len(first) > 50 and first == second
