@@ -13,6 +13,7 @@ It also frees, at interpreter exit, the rendering contexts of physics that were 
 from __future__ import annotations
 
 import concurrent.futures.thread  # noqa: F401 (registers its shutdown hook: see below)
+import contextlib
 import ctypes.util
 import os
 import threading
@@ -125,7 +126,10 @@ def free_tracked_contexts() -> None:
         # A process forked from the one that made the context has no such thread alive: the
         # free would wait for it for ever.
         if thread is not None and thread is not current and thread.is_alive():
-            context._free_unconditionally()
+            # An exception here would skip the hooks after this one, concurrent.futures' own
+            # among them; a context left unfreed is freed, or reported, by dm_control's atexit.
+            with contextlib.suppress(Exception):
+                context._free_unconditionally()
 
 
 def _register_exit_hook() -> None:

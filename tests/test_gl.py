@@ -130,3 +130,23 @@ def test_exit_hook_runs_before_concurrent_futures_stops_its_workers():
     from concurrent.futures import thread as futures_thread
 
     assert hooks.index(futures_thread._python_exit) < hooks.index(_gl.free_tracked_contexts)
+
+
+def test_a_context_that_fails_to_free_does_not_stop_the_others(monkeypatch):
+    class Failing(FakeContext):
+        def _free_unconditionally(self):
+            raise AssertionError("a patient is still referenced")
+
+    monkeypatch.setattr(_gl, "_tracked", weakref.WeakSet())
+    stop = threading.Event()
+    live = threading.Thread(target=stop.wait)
+    live.start()
+    contexts = [Failing(live), FakeContext(live), Failing(live)]
+    try:
+        for context in contexts:
+            _gl._tracked.add(context)
+        _gl.free_tracked_contexts()  # raises nothing into threading's shutdown
+    finally:
+        stop.set()
+        live.join()
+    assert contexts[1].freed
