@@ -10,6 +10,7 @@ topic               schema                       what
 /robot/camera       foxglove.CompressedImage     the robot camera's frame (JPEG)
 /overview/camera    foxglove.CompressedImage     the overview camera's frame (JPEG), if any
 /tf                 foxglove.FrameTransforms     world -> car, ball, keeper (on the ground)
+/scene              foxglove.SceneUpdate         the field and the objects' shapes (each reset)
 /percept            modsoccer.Percept (JSON)     the blobs the decider perceived
 /state              modsoccer.State (JSON)       its discrete state, per module, in words
 /action             modsoccer.Action (JSON)      the primitive, and the decision it carries out
@@ -227,10 +228,11 @@ class Recorder:
         actions: Primitive names, by index.
     """
 
-    def __init__(self, log, settings: RecordSettings, actions: tuple[str, ...]) -> None:
+    def __init__(self, log, settings: RecordSettings, actions: tuple[str, ...], scene=None) -> None:
         self.log = log
         self.settings = settings
         self.actions = actions
+        self.scene = scene  # a foxglove.SceneUpdate, written at every episode start
         self.start_ns = 0  # the current episode's start on the timeline
         self.end_ns = 0
         self.episodes: list[dict] = []
@@ -250,6 +252,10 @@ class Recorder:
             self.start_ns = self.end_ns + (GAP_NS if self.episodes else 0)
             self.episodes.append({"index": step.episode, "decisions": 0, "goals": 0})
             self._log_event(self.start_ns, f"episode {step.episode} starts")
+            if self.scene is not None:
+                for entity in self.scene.entities:
+                    entity.timestamp.CopyFrom(_time(self.start_ns))
+                self.log.write_proto("/scene", self.scene, self.start_ns)
         ns = self.start_ns + round(step.time * 1e9)
         self.end_ns = ns
         q = self.settings.jpeg_quality
@@ -357,6 +363,21 @@ def run_metadata(source: Decider | Scripted, task: str, seed: int, episodes: int
     return {k: v if isinstance(v, str) else json.dumps(v) for k, v in out.items()}
 
 
+def _scene(task: str):
+    """The task's scene for Foxglove's 3D panel, from an environment of its own (shapes and
+    the objects' frames do not depend on the episode).
+    """
+    import modsoccer
+    from modsoccer.scene3d import scene_update
+
+    env = modsoccer.load(task, seed=0, render_camera=False)
+    try:
+        observation = env.reset().observation  # first: a reset may build a new physics
+        return scene_update(env.physics, observation)
+    finally:
+        env.close()
+
+
 def record(
     source: Decider | Scripted,
     task: str,
@@ -385,7 +406,7 @@ def record(
     if not str(out).endswith(".mcap"):
         raise UsageError(f"--out {out} must end in .mcap")
     log = McapLog(out, chunk_size=settings.chunk_size, compression=settings.compression)
-    recorder = Recorder(log, settings, tuple(modsoccer.ACTIONS))
+    recorder = Recorder(log, settings, tuple(modsoccer.ACTIONS), _scene(task))
     primitives = collisions = 0
     start = time.perf_counter()
     try:

@@ -128,6 +128,7 @@ def test_round_trip_reads_every_message_with_its_schema(chase_file):
     for topic, schema in TOPICS.items():
         assert counts[(topic, schema)] == len(steps), topic
     assert ("/q", "modsoccer.ActionValues") not in counts  # a scripted policy has none
+    assert counts[("/scene", "foxglove.SceneUpdate")] == 2  # one an episode
     assert summary["messages"] == len(messages)
     by_topic: dict[str, list] = {}
     for m in messages:
@@ -364,3 +365,29 @@ def test_the_same_seed_records_the_same_messages(tmp_path):
 
     first, second = messages("a.mcap"), messages("b.mcap")
     assert len(first) > 50 and first == second
+
+
+def test_scene_draws_each_object_in_its_own_frame():
+    from modsoccer.scene3d import scene_update
+
+    env = modsoccer.load("shoot", seed=2, render_camera=False)
+    observation = env.reset().observation
+    update = scene_update(env.physics, observation)
+    entities = {e.frame_id: e for e in update.entities}
+    assert set(entities) == {"world", "car", "ball"}  # the shoot task has no keeper
+    assert all(e.frame_locked for e in update.entities)
+    (ball,) = entities["ball"].spheres
+    model = env.physics.model
+    radius = model.geom_size[model.name2id("ball/ball", "geom")][0]
+    assert ball.size.x == pytest.approx(2 * radius)
+    assert (ball.pose.position.x, ball.pose.position.y) == pytest.approx((0.0, 0.0), abs=1e-6)
+    assert ball.color.r > 0.8 > 0.2 > ball.color.g
+    # Visual geoms only: a car drawn once, not again by its collision boxes and wheels.
+    visual = [
+        i
+        for i in range(model.ngeom)
+        if model.id2name(i, "geom").startswith("car/") and model.geom_group[i] != 3
+    ]
+    car = entities["car"]
+    assert len(car.cubes) + len(car.cylinders) + len(car.spheres) == len(visual)
+    env.close()
