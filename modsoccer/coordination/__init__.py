@@ -2,9 +2,37 @@
 
 One file a method: ``only_shooting``, ``summation`` (eq. 2), ``switching`` (eq. 3, both
 priorities), ``relearning`` (eq. 4) and ``modular`` (section 3), which clusters the composite
-state space with :class:`ISODATA`.
+state space with :class:`ISODATA`. Each is a :class:`Coordinator`: a table of action values over
+the composite space whose greedy policy acts; the two that learn do so through the one
+learning loop (:func:`learning_loop`).
 """
 
+from modsoccer.coordination.base import Coordinator, ModuleTables
 from modsoccer.coordination.isodata import ISODATA
+from modsoccer.coordination.learner import (
+    LEARNERS,
+    METHODS,
+    CoordinationSettings,
+    Evaluator,
+    build,
+    composite_env,
+    learning_loop,
+)
+from modsoccer.coordination.modular import Modular, ModularSettings
+from modsoccer.coordination.switching import SwitchingSettings
 
-__all__ = ["ISODATA"]
+__all__ = [
+    "ISODATA",
+    "LEARNERS",
+    "METHODS",
+    "CoordinationSettings",
+    "Coordinator",
+    "Evaluator",
+    "Modular",
+    "ModularSettings",
+    "ModuleTables",
+    "SwitchingSettings",
+    "build",
+    "composite_env",
+    "learning_loop",
+]

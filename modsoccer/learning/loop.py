@@ -266,6 +266,7 @@ class LearningLoop:
         self.candidates: list[_Table] = []  # the best curve points, best first
         self.selection: list[dict] = []  # the final selection's scores, as they come
         self.selection_seconds = 0.0
+        self._last_greedy: np.ndarray | None = None  # the greedy actions at the last curve point
 
     # ------------------------------------------------------------------ learning
     def _episode(self) -> None:
@@ -366,6 +367,7 @@ class LearningLoop:
                 _nan(m["mean_steps_to_shoot"]),
                 _nan(m.get("mean_steps_to_collision")),
                 100.0 * float(np.mean(self.recent)) if self.recent else np.nan,
+                self._policy_change(),
             ]
         )
         score = self.learner.score(m)
@@ -376,6 +378,22 @@ class LearningLoop:
             ranked = sorted([*self.candidates, self._snapshot(score)], key=lambda c: -c.score)
             self.candidates = ranked[: self.settings.select_candidates]
         crash_point("curve")
+
+    def _policy_change(self) -> float:
+        """How much of the greedy policy changed since the last curve point: the share of
+        updates (each state weighted by its visits so far) made in states whose greedy action
+        is now another, in percent; NaN at the first point. The learning curve's measure of
+        convergence, independent of the evaluation episodes' luck.
+        """
+        greedy = self.q.values.argmax(axis=1)
+        last, self._last_greedy = self._last_greedy, greedy
+        if last is None:
+            return np.nan
+        n = min(len(last), len(greedy))  # a table grown by splitting states: the old part
+        weights = self.q.visits[:n].sum(axis=1)
+        if not weights.sum():
+            return 0.0
+        return 100.0 * float(weights[greedy[:n] != last[:n]].sum() / weights.sum())
 
     def _snapshot(self, score: float) -> _Table:
         return _Table(score, self.steps, self.q.values.copy(), self.q.visits.copy())
@@ -437,6 +455,9 @@ class LearningLoop:
                 np.int64,
             ),
             runfolder.SAVES_ARRAY: np.int64(self.saves),
+            "loop/last_greedy": np.array(
+                [] if self._last_greedy is None else self._last_greedy, np.int64
+            ),
             "loop/recent": np.array(self.recent, bool),
             # Wall seconds apart from the rest, which equal runs share bit for bit.
             "loop/curve": np.delete(curve, WALL, axis=1),
@@ -535,6 +556,7 @@ class LearningLoop:
             self.next_checkpoint,
         ) = (int(v) for v in a["loop/counters"])
         self.saves = int(a[runfolder.SAVES_ARRAY])
+        self._last_greedy = a["loop/last_greedy"] if self.curve else None
         self.recent = [bool(v) for v in a["loop/recent"]]
         curve = np.insert(a["loop/curve"], WALL, a["loop/curve_wall"], axis=1)
         self.curve = [list(map(float, row)) for row in curve]

@@ -49,6 +49,7 @@ CURVE_COLUMNS: tuple[tuple[str, type], ...] = (
     ("mean_steps_to_shoot", float),
     ("mean_steps_to_collision", float),
     ("train_success_pct", float),
+    ("policy_change_pct", float),
 )
 CURVE_NAMES = tuple(name for name, _ in CURVE_COLUMNS)
 WALL_COLUMNS = ("wall_seconds",)  # the columns that differ between equal runs

@@ -1,0 +1,214 @@
+"""Coordinators in ``shoot_avoid``: building one by name, evaluating its greedy policy, and
+learning (re-learning, modular learning) through the one learning loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from modsoccer.coordination.base import Coordinator, ModuleTables
+from modsoccer.coordination.modular import Modular, ModularSettings
+from modsoccer.coordination.only_shooting import OnlyShooting
+from modsoccer.coordination.relearning import Relearning
+from modsoccer.coordination.summation import Summation
+from modsoccer.coordination.switching import Switching, SwitchingSettings
+from modsoccer.errors import UsageError
+from modsoccer.learning.greedy import greedy_policy
+from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
+from modsoccer.learning.qtable import QTable
+from modsoccer.macro import MacroSettings
+
+METHODS = (
+    "only_shooting",
+    "summation",
+    "avoidance_switching",
+    "shooting_switching",
+    "relearning",
+    "modular",
+)
+LEARNERS = ("relearning", "modular")
+
+
+@dataclass(frozen=True)
+class CoordinationSettings(LoopSettings):
+    """A coordinator in ``shoot_avoid``: how it is built, evaluated and (if it learns) learns.
+
+    The fields of :class:`~modsoccer.learning.loop.LoopSettings`, with a coordinator's
+    defaults: exploration is *conservative* (the paper's word, section 2.2(c)): 0.1 at the
+    start, since the modules' values already act sensibly almost everywhere, down to 0; and:
+
+    Attributes:
+        method: One of :data:`METHODS`.
+        perception: ``projected`` or ``camera``.
+        episode_seconds: ``shoot_avoid``'s episode time limit.
+        gamma: The discount of re-learning (per macro-action, as the modules').
+        macro: When a macro-action ends.
+        switching: The situations of the two switching methods.
+        modular: How modular learning divides the space and discounts in ``S_rl``.
+    """
+
+    steps: int = 300_000
+    epsilon_start: float = 0.1
+    epsilon_end: float = 0.0
+    epsilon_decay_steps: int = 240_000
+    eval_every: int = 25_000
+    eval_episodes: int = 40
+    checkpoint_every: int = 25_000
+    method: str = "relearning"
+    perception: str = "projected"
+    episode_seconds: float = 60.0
+    gamma: float = 0.9
+    macro: MacroSettings = field(default_factory=MacroSettings)
+    switching: SwitchingSettings = field(default_factory=SwitchingSettings)
+    modular: ModularSettings = field(default_factory=ModularSettings)
+
+    def check(self) -> None:  # noqa: D102
+        super().check()
+        if self.method not in METHODS:
+            raise UsageError(f"unknown method {self.method!r}: choose one of {', '.join(METHODS)}")
+        from modsoccer.perception import check_perception
+
+        check_perception(self.perception)
+
+
+def build(method: str, modules: ModuleTables, settings: CoordinationSettings) -> Coordinator:
+    """The coordinator ``method`` over ``modules``."""
+    if method == "only_shooting":
+        return OnlyShooting(modules)
+    if method == "summation":
+        return Summation(modules)
+    if method in ("avoidance_switching", "shooting_switching"):
+        return Switching(modules, method.split("_")[0], settings.switching)
+    if method == "relearning":
+        return Relearning(modules)
+    if method == "modular":
+        return Modular(modules, settings.modular)
+    raise UsageError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+
+
+def composite_env(
+    seed: int, perception: str, episode_seconds: float, macro: MacroSettings | None = None
+):
+    """``shoot_avoid`` seen through the composite state space, one macro-action a step."""
+    from modsoccer.macro import MacroEnv
+    from modsoccer.perception import open_env
+    from modsoccer.states import shoot_avoid_space
+
+    env, perceive = open_env("shoot_avoid", seed, perception, time_limit=episode_seconds)
+    return MacroEnv(env, perceive, shoot_avoid_space(), macro)
+
+
+class Evaluator:
+    """Greedy evaluation of composite tables in ``shoot_avoid``: one environment, re-seeded
+    for every evaluation, so that every call with one seed sees the same episodes.
+    """
+
+    def __init__(self, perception: str, episode_seconds: float, macro: MacroSettings) -> None:
+        self.perception, self.episode_seconds, self.macro = perception, episode_seconds, macro
+        self._env = None
+
+    def __call__(self, table: np.ndarray | QTable, episodes: int, seed: int) -> dict:
+        """Table 1's metrics of the greedy policy of ``table`` on ``episodes`` of ``seed``."""
+        from modsoccer.evaluation import evaluate_policy
+
+        if self._env is None:
+            self._env = composite_env(seed, self.perception, self.episode_seconds, self.macro)
+        self._env.env.random_state.seed(seed)
+        return evaluate_policy(self._env, greedy_policy(table), episodes)
+
+
+class CoordinationLearner(Learner):
+    """What a learning coordinator learns: its table over the composite space, learned in
+    ``shoot_avoid`` where :meth:`Coordinator.learns` says, acting greedily (no exploration)
+    elsewhere.
+
+    Args:
+        coordinator: Re-learning or modular learning.
+        settings: The run's settings.
+        seeds: The run's seeds.
+        gamma: The update's discount (with ``settings.discount_mode``).
+    """
+
+    def __init__(
+        self,
+        coordinator: Coordinator,
+        settings: CoordinationSettings,
+        seeds: Seeds,
+        gamma: float,
+    ) -> None:
+        self.coordinator = coordinator
+        self.settings = settings
+        self.name = coordinator.name
+        self.gamma = gamma
+        self.macro = composite_env(
+            seeds.env, settings.perception, settings.episode_seconds, settings.macro
+        )
+        self.q = QTable.from_values(coordinator.table())
+        # A list of bools: indexed once per macro-action, faster than a numpy array.
+        self._learns = coordinator.learns().tolist()
+        self._evaluate = Evaluator(settings.perception, settings.episode_seconds, settings.macro)
+
+    def spec(self) -> dict:  # noqa: D102
+        from modsoccer.modules import space_spec
+
+        return space_spec(self.macro.space)
+
+    def learns(self, s: int) -> bool:  # noqa: D102
+        return self._learns[s]
+
+    def epsilon(self, s: int, epsilon: float) -> float:
+        """Explore only where it learns: elsewhere a module's greedy policy acts."""
+        return epsilon if self._learns[s] else 0.0
+
+    def evaluate(self, q: QTable, episodes: int, seed: int) -> dict:  # noqa: D102
+        return self._evaluate(q, episodes, seed)
+
+    def score(self, metrics: dict) -> float:
+        """Success of shooting."""
+        return float(metrics["success_pct"])
+
+    def record(self) -> dict:  # noqa: D102
+        return {
+            **self.coordinator.record(),
+            "states_learned": int(sum(self._learns)),
+            "states_total": len(self._learns),
+            "gamma": self.gamma,
+        }
+
+
+def learning_loop(
+    coordinator: Coordinator,
+    settings: CoordinationSettings,
+    seed: int,
+    out: str | Path,
+    gamma: float | None = None,
+    record: dict | None = None,
+) -> LearningLoop:
+    """The learning loop of a learning coordinator (``run()`` it; ``restore()`` to resume).
+
+    Args:
+        coordinator: Re-learning or modular learning.
+        settings: Its settings (``discount_mode`` and ``gamma`` apply to the update).
+        seed: The run's seed.
+        out: The run folder.
+        gamma: The discount, if not ``settings.gamma`` (modular learning's ``gamma_c``).
+        record: Extra fields for ``run.json`` (where the modules came from).
+    """
+    if not coordinator.learns_online:
+        raise UsageError(f"{coordinator.name} does not learn")
+    settings.check()
+    gamma = settings.gamma if gamma is None else gamma
+    learner = CoordinationLearner(coordinator, settings, Seeds.of(seed), gamma)
+    full = dataclasses.asdict(settings)
+    return LearningLoop(
+        learner,
+        settings,
+        seed,
+        out,
+        settings_record={**settings.comparable(), "gamma_update": gamma},
+        record={"kind": "coordination", "settings": full, **(record or {})},
+    )

@@ -1,0 +1,217 @@
+"""Modular reinforcement learning (paper, section 3): learn only where the modules compete.
+
+**Kernel states** (eqs. 5, 6). Module ``i``'s kernel is the composite state where module ``i``
+is at its most engaged and every other module at its least:
+
+    s_i = argmax_{s_i} q_i(s_i),     s_j = argmin_{s_j} q_j(s_j) for all j != i,
+
+with ``q_i(s_i) = max_a Q_i(s_i, a)``. The paper's modules both earn rewards, so a module's
+``q_max`` is high where its behaviour matters and near 0 where it is idle. Our avoider earns
+only penalties: its ``q_max`` is at most 0, near 0 where the keeper is harmless and most
+negative where a collision is near. Read literally, eq. 6 would put the shooting kernel where
+the keeper is most dangerous. What the equations mean is engagement, the size of what is at
+stake, so they are applied to the sign-normalised values
+
+    u_i(s_i) = sigma_i q_i(s_i),   sigma_i = +1 for a module of rewards (shoot),
+                                              -1 for a module of penalties (avoid).
+
+Then the shooting kernel is "ball and goal in the shooter's best state, keeper harmless" and
+the avoiding kernel "keeper at its most dangerous, shooting at its lowest", as the paper's
+Fig. 7 shows them.
+
+**Areas.** Every composite state ``s = (s1, s2)`` becomes the vector ``(u_shoot(s1),
+u_avoid(s2))``; ISODATA (:class:`~modsoccer.coordination.isodata.ISODATA`, Mahalanobis
+distance) clusters these vectors starting from the kernels' vectors. The cluster that holds a
+module's kernel is that module's no-more-learning area ``S_i`` (its greedy policy acts there,
+nothing is learned); every other cluster is the re-learning area ``S_rl``. The areas are
+exclusive and cover the space.
+
+**Learning** happens only in ``S_rl``, by Q-learning from the summed values (eq. 4). Rows of
+``S_i`` hold module ``i``'s values, fixed: a macro-action from ``S_rl`` into ``S_i`` bootstraps
+on them.
+
+**Values at the border** (eq. 7, garbled in the text; Fig. 4 missing). Module values count
+*their own* actions: the shooter's ``Q = 0.9^n`` for ``n`` shooting macro-actions to the goal.
+In the composite space macro-actions are shorter (any change of the keeper's state ends one),
+so discounting each of them by 0.9 discounts a second of driving more inside ``S_rl`` than the
+modules did outside it. Fig. 3's failure follows: from C (re-learning) the robot prefers B
+(middle) to A (near) when ``gamma_c^m q_near < gamma_c^n q_middle`` for the ``m > n`` short
+actions it takes to reach A. The values agree on both sides of the border if both count the
+same thing: physical steps. With ``steps(i, s)``, the primitives module ``i``'s greedy policy
+takes from ``s`` to its goal (:func:`modsoccer.evaluation.steps_to_goal`), a module value is
+``q_i(s) = gamma_c^steps(i, s)`` for the per-primitive discount
+
+    ln gamma_c = sum_s w_s steps(i, s) ln q_i(s) / sum_s w_s steps(i, s)^2,
+
+the least-squares fit through the origin of ``ln q`` against steps (weighted by how often the
+rollouts saw ``s``), clipped to at most 1 (the paper: "if gamma_c >= 1, adjusted to about
+1.0"). Inside ``S_rl`` a macro-action of ``k`` primitives is then discounted by
+``gamma_c^k``: a value crossing the border means "reward, discounted by the physical steps to
+it" on both sides, and C's value through A exceeds its value through B whenever A is nearer
+the goal in time. :func:`border_discount` computes ``gamma_c``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from modsoccer.coordination.base import Coordinator, ModuleTables
+from modsoccer.errors import UsageError
+
+SHOOT, AVOID, RELEARN = 0, 1, 2
+AREA_NAMES = ("shoot", "avoid", "relearn")
+SIGNS = {"shoot": 1.0, "avoid": -1.0}  # sigma_i: rewards (+1) or penalties (-1)
+
+
+@dataclass(frozen=True)
+class ModularSettings:
+    """How the composite space is divided, and how values cross the border.
+
+    Attributes:
+        n_clusters: ISODATA's desired number of clusters ``K``: the two kernels' clusters and
+            ``K - 2`` re-learning ones.
+        distance: ISODATA's distance (``mahalanobis``, as in the paper, or ``euclidean``).
+        min_cluster_size: ISODATA's ``theta_N``: fewer member states and a cluster is dropped.
+        merge_distance: ISODATA's ``theta_C``, in standard deviations (0: never merge).
+        max_iter: ISODATA's iterations ``I``.
+        random_state: Seeds ISODATA (its splits); the areas are a function of the modules'
+            tables and these settings.
+        gamma_c: The per-primitive discount of the re-learning area; ``None``: estimated from
+            the shooter's values and ``steps(shoot, s)`` (:func:`border_discount`).
+        steps_episodes: Rollouts of the shooter's greedy policy that measure ``steps``.
+    """
+
+    n_clusters: int = 3
+    distance: str = "mahalanobis"
+    min_cluster_size: int = 1
+    merge_distance: float = 0.0
+    max_iter: int = 50
+    random_state: int = 0
+    gamma_c: float | None = None
+    steps_episodes: int = 100
+
+    def __post_init__(self) -> None:
+        if self.n_clusters < 2:
+            raise UsageError(f"n_clusters must be at least 2 (the kernels'), got {self.n_clusters}")
+        if self.gamma_c is not None and not 0.0 < self.gamma_c <= 1.0:
+            raise UsageError(f"gamma_c must be in (0, 1], got {self.gamma_c}")
+
+
+def engagement(modules: ModuleTables) -> np.ndarray:
+    """``(u_shoot(s1), u_avoid(s2))`` of every composite state, ``(n_states, 2)``."""
+    u_shoot = SIGNS["shoot"] * modules.shoot.max(axis=1)
+    u_avoid = SIGNS["avoid"] * modules.avoid.max(axis=1)
+    s1, s2 = modules.parts
+    return np.column_stack([u_shoot[s1], u_avoid[s2]])
+
+
+def kernel_states(modules: ModuleTables) -> tuple[int, int]:
+    """The shooting and the avoiding kernel states (eqs. 5, 6, sign-normalised), as composite
+    indices. Ties go to the lowest index.
+    """
+    u_shoot = SIGNS["shoot"] * modules.shoot.max(axis=1)
+    u_avoid = SIGNS["avoid"] * modules.avoid.max(axis=1)
+    n2 = modules.avoid.shape[0]
+    shoot_kernel = int(np.argmax(u_shoot)) * n2 + int(np.argmin(u_avoid))
+    avoid_kernel = int(np.argmin(u_shoot)) * n2 + int(np.argmax(u_avoid))
+    return shoot_kernel, avoid_kernel
+
+
+def areas(modules: ModuleTables, settings: ModularSettings | None = None) -> np.ndarray:
+    """Each composite state's area: :data:`SHOOT`, :data:`AVOID` or :data:`RELEARN`."""
+    from modsoccer.coordination.isodata import ISODATA
+
+    settings = settings or ModularSettings()
+    x = engagement(modules)
+    kernels = x[list(kernel_states(modules))]
+    fit = ISODATA(
+        n_clusters=settings.n_clusters,
+        distance=settings.distance,
+        init=kernels,
+        min_cluster_size=settings.min_cluster_size,
+        merge_distance=settings.merge_distance,
+        max_iter=settings.max_iter,
+        random_state=settings.random_state,
+    ).fit(x)
+    shoot_cluster, avoid_cluster = fit.predict(kernels)
+    out = np.full(modules.n_states, RELEARN)
+    out[fit.labels_ == avoid_cluster] = AVOID
+    # A fit that put both kernels in one cluster leaves the shooter that cluster.
+    out[fit.labels_ == shoot_cluster] = SHOOT
+    return out
+
+
+def border_discount(
+    values: np.ndarray, steps: np.ndarray, weights: np.ndarray | None = None
+) -> float:
+    """``gamma_c``: the per-primitive discount under which a module's values are discounted
+    physical steps to its goal, ``q(s) ~ gamma_c ** steps(s)`` (least squares through the
+    origin of ``ln q`` on ``steps``; see the module docstring), clipped to at most 1.
+
+    Args:
+        values: ``q_max`` of each state, ``(n,)``; only positive values carry information.
+        steps: ``steps(i, s)``, NaN where unknown.
+        weights: How much each state counts (rollout visits); uniform if ``None``.
+
+    Raises:
+        UsageError: No state has both a positive value and a known number of steps.
+    """
+    values, steps = np.asarray(values, float), np.asarray(steps, float)
+    weights = np.ones_like(values) if weights is None else np.asarray(weights, float)
+    ok = (values > 0) & np.isfinite(steps) & (steps > 0) & (weights > 0)
+    if not ok.any():
+        raise UsageError("no state with a positive value and known steps to the goal")
+    w, n, q = weights[ok], steps[ok], np.log(values[ok])
+    log_gamma = float(np.sum(w * n * q) / np.sum(w * n * n))
+    return float(min(1.0, np.exp(log_gamma)))
+
+
+class Modular(Coordinator):
+    """Modular learning: the modules' policies in their areas, learning in ``S_rl`` only.
+
+    Args:
+        modules: The modules' tables.
+        settings: How the areas are made.
+        area: The areas, if already computed (:func:`areas`), e.g. restored with a run.
+    """
+
+    name = "modular"
+    learns_online = True
+
+    def __init__(
+        self,
+        modules: ModuleTables,
+        settings: ModularSettings | None = None,
+        area: np.ndarray | None = None,
+    ) -> None:
+        super().__init__(modules)
+        self.settings = settings or ModularSettings()
+        self.area = areas(modules, self.settings) if area is None else np.asarray(area)
+
+    def table(self) -> np.ndarray:
+        """``Q_shoot`` rows in ``S_shoot``, ``Q_avoid`` rows in ``S_avoid``, the summed values
+        (eq. 4) in ``S_rl``.
+        """
+        area = self.area[:, None]
+        return np.where(
+            area == SHOOT,
+            self.modules.shoot_rows(),
+            np.where(area == AVOID, self.modules.avoid_rows(), self.modules.summed()),
+        )
+
+    def learns(self) -> np.ndarray:  # noqa: D102
+        return self.area == RELEARN
+
+    def record(self) -> dict:  # noqa: D102
+        counts = np.bincount(self.area, minlength=3)
+        kernels = kernel_states(self.modules)
+        return {
+            "method": self.name,
+            "areas": {name: int(c) for name, c in zip(AREA_NAMES, counts, strict=True)},
+            "kernels": {
+                "shoot": self.modules.describe(kernels[0]),
+                "avoid": self.modules.describe(kernels[1]),
+            },
+        }

@@ -1,0 +1,182 @@
+"""Coordinators on composite states worked out by hand: summation, switching rules, kernel
+states, areas, the border discount and the Fig. 3 chain; the learners learn where they should.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from modsoccer.coordination.base import ModuleTables
+from modsoccer.coordination.learner import CoordinationSettings, build, learning_loop
+from modsoccer.coordination.modular import (
+    AVOID,
+    RELEARN,
+    SHOOT,
+    Modular,
+    ModularSettings,
+    border_discount,
+    kernel_states,
+)
+from modsoccer.coordination.switching import Switching, SwitchingSettings
+from modsoccer.learning.td import discount_for
+from modsoccer.states import AvoidingSpace, BallSpace, GoalSpace, shoot_avoid_space
+
+SPACE = shoot_avoid_space()
+BALL, GOAL, KEEPER = BallSpace(), GoalSpace(), AvoidingSpace()
+
+
+def state(ball: str, goal: str, keeper: str) -> int:
+    """The composite index of a state named in words, e.g. ("centre/large", ..., "lost-left")."""
+
+    def find(space, name, words):
+        (i,) = [i for i in range(space.n) if space.describe(i) == f"{name}={words}"]
+        return i
+
+    s1 = find(BALL, "ball", ball) * GOAL.n + find(GOAL, "goal", goal)
+    return SPACE.index([s1, find(KEEPER, "keeper", keeper)])
+
+
+def tables(seed: int = 0) -> ModuleTables:
+    rng = np.random.default_rng(seed)
+    return ModuleTables(rng.uniform(0, 1, (319, 7)), rng.uniform(-0.3, 0, (11, 7)), {})
+
+
+def test_summation_adds_the_modules_rows():
+    modules = tables()
+    s = state("centre/large", "centre/medium/front", "left/small")
+    s1, s2 = SPACE.decode(s)
+    table = build("summation", modules, CoordinationSettings()).table()
+    assert np.allclose(table[s], modules.shoot[s1] + modules.avoid[s2])
+    only = build("only_shooting", modules, CoordinationSettings()).table()
+    assert np.array_equal(only[s], modules.shoot[s1])
+
+
+@pytest.mark.parametrize(
+    "ball, keeper, avoidance_acts, shooting_acts",
+    [
+        ("centre/large", "centre/large", "avoid", "shoot"),  # near keeper, ball in view
+        ("centre/large", "left/medium", "avoid", "shoot"),
+        ("centre/large", "right/small", "shoot", "shoot"),  # far keeper: no threat
+        ("centre/large", "lost-left", "shoot", "shoot"),
+        ("lost-right", "centre/large", "avoid", "avoid"),  # ball lost: the avoider acts
+        ("lost-left", "lost-right", "shoot", "avoid"),
+    ],
+)
+def test_switching_rules_pick_the_module_worked_out_by_hand(
+    ball, keeper, avoidance_acts, shooting_acts
+):
+    modules = tables()
+    s = state(ball, "centre/medium/front", keeper)
+    s1, s2 = SPACE.decode(s)
+    rows = {"shoot": modules.shoot[s1], "avoid": modules.avoid[s2]}
+    avoidance = Switching(modules, "avoidance").table()
+    shooting = Switching(modules, "shooting").table()
+    assert np.array_equal(avoidance[s], rows[avoidance_acts])
+    assert np.array_equal(shooting[s], rows[shooting_acts])
+
+
+def test_switching_situations_are_settings():
+    modules = tables()
+    s = state("centre/large", "centre/medium/front", "right/small")
+    wary = Switching(modules, "avoidance", SwitchingSettings(keeper_sizes=("small",)))
+    assert np.array_equal(wary.table()[s], modules.avoid[SPACE.decode(s)[1]])
+
+
+def test_kernels_are_the_engaged_module_with_the_other_idle():
+    """The avoider's values are penalties: its most engaged state has the *lowest* q_max."""
+    shoot = np.full((319, 7), 0.2)
+    avoid = np.full((11, 7), -0.1)
+    best_shot = state("centre/large", "centre/large/front", "lost-left")
+    worst_shot = state("lost-left", "lost-left", "lost-left")
+    s1_best, _ = SPACE.decode(best_shot)
+    s1_worst, _ = SPACE.decode(worst_shot)
+    shoot[s1_best, 3] = 0.95
+    shoot[s1_worst] = 0.01
+    danger = SPACE.decode(state("lost-left", "lost-left", "centre/large"))[1]
+    harmless = SPACE.decode(state("lost-left", "lost-left", "right/small"))[1]
+    avoid[danger] = -0.28
+    avoid[harmless, 2] = 0.0
+    modules = ModuleTables(shoot, avoid, {})
+    shoot_kernel, avoid_kernel = kernel_states(modules)
+    assert modules.describe(shoot_kernel) == (
+        "ball=centre/large goal=centre/large/front keeper=right/small"
+    )
+    assert modules.describe(avoid_kernel) == "ball=lost-left goal=lost-left keeper=centre/large"
+
+
+def test_modular_areas_learn_only_where_both_modules_are_engaged():
+    """Shooting values high for half the shooting states, keeper danger for a third of the
+    keeper states: the re-learning area is where both hold, and only there does it learn."""
+    rng = np.random.default_rng(1)
+    good = rng.random(319) < 0.5
+    shoot = np.where(good[:, None], rng.uniform(0.6, 0.9, (319, 7)), rng.uniform(0, 0.1, (319, 7)))
+    danger = np.arange(11) % 3 == 2
+    avoid = np.where(
+        danger[:, None], rng.uniform(-0.3, -0.2, (11, 7)), rng.uniform(-0.02, 0, (11, 7))
+    )
+    modules = ModuleTables(shoot, avoid, {})
+    modular = Modular(modules, ModularSettings(n_clusters=3))
+    s1, s2 = modules.parts
+    both = good[s1] & danger[s2]
+    assert np.array_equal(modular.area == RELEARN, both)
+    assert np.all(modular.area[good[s1] & ~danger[s2]] == SHOOT)
+    assert np.all(modular.area[~good[s1] & danger[s2]] == AVOID)
+    table = modular.table()
+    assert np.array_equal(table[~both & good[s1]], modules.shoot_rows()[~both & good[s1]])
+    assert np.allclose(table[both], modules.summed()[both])
+    assert np.array_equal(modular.learns(), both)
+
+
+def test_border_discount_recovers_the_per_step_discount():
+    steps = np.array([10.0, 20.0, 35.0, np.nan, 5.0])
+    values = 0.9 ** (steps / 5.0)  # one module action lasts 5 primitives
+    values[3] = 0.7  # steps unknown: ignored
+    assert border_discount(values, steps) == pytest.approx(0.9 ** (1 / 5))
+    assert border_discount(np.array([1.2]), np.array([3.0])) == 1.0  # clipped to 1
+
+
+def test_fig3_chain_the_robot_does_not_turn_back_with_the_border_discount():
+    """Fig. 3 worked by hand. C (re-learning) can reach A (near the goal: one module action,
+    10 primitives away) in 3 composite actions of 3 primitives, or B (middle: two module
+    actions, 20 primitives) in one action of 5. Physically A's way is shorter (19 against 25
+    primitives). Discounting per composite action prefers B; the border discount gamma_c,
+    which makes the module's values gamma_c ** steps, prefers A."""
+    gamma = 0.9
+    q_near, q_middle = gamma**1, gamma**2
+    per_action = {
+        "A": discount_for(1, gamma) ** 3 * q_near,
+        "B": discount_for(5, gamma) * q_middle,
+    }
+    assert per_action["B"] > per_action["A"]  # the robot turns back to B
+    gamma_c = border_discount(np.array([q_near, q_middle]), np.array([10.0, 20.0]))
+    assert gamma_c == pytest.approx(gamma**0.1)
+    per_step = {
+        "A": discount_for(3, gamma_c, "per_primitive") ** 3 * q_near,
+        "B": discount_for(5, gamma_c, "per_primitive") * q_middle,
+    }
+    assert per_step["A"] > per_step["B"]
+    assert per_step["A"] == pytest.approx(gamma_c ** (9 + 10))  # values mean time to the goal
+
+
+def test_modular_learner_changes_only_rows_of_the_relearning_area(tmp_path):
+    rng = np.random.default_rng(2)
+    modules = ModuleTables(rng.uniform(0, 1, (319, 7)), rng.uniform(-0.3, 0, (11, 7)), {})
+    settings = CoordinationSettings(
+        method="modular",
+        steps=1500,
+        episode_seconds=15.0,
+        eval_every=10**6,
+        eval_episodes=1,
+        checkpoint_every=10**6,
+        epsilon_start=0.5,
+        modular=ModularSettings(n_clusters=4),
+    )
+    modular = build("modular", modules, settings)
+    loop = learning_loop(modular, settings, seed=0, out=tmp_path / "m")
+    before = loop.q.values.copy()
+    loop.run(progress=False)
+    changed = np.any(loop.q.values != before, axis=1)
+    learned = modular.learns()
+    assert changed.any() and not changed[~learned].any()
+    assert np.all(loop.q.visits[~learned] == 0)
