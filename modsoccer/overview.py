@@ -28,10 +28,10 @@ class OverviewSettings:
         width: Frame width, pixels (at most the model's offscreen width, 1280).
         lit: Shade with MuJoCo's lights, shadows and multisampling; ``False`` renders the
             flat, emissive look of the robot camera, at about a sixth of the cost.
-        shadow_size: Shadow map size, pixels (0: no shadows). Its fill dominates the frame
-            on llvmpipe (768 x 448, 4x MSAA: 19 ms without shadows, 37 / 84 / 146 ms with a
-            1024 / 2048 / 4096 map on a loaded 2-core machine); 1024 draws soft but clear
-            shadows at this size.
+        shadow_size: Shadow map size, pixels (0: no shadows). On llvmpipe the shadow pass
+            costs more than the rest of a lit frame, growing with the map; 1024 was never
+            slower than 2048 in any measurement (``python -m modsoccer.overview``) and draws
+            soft but clear shadows at this size (docs/decisions.md has the figures).
         samples: Multisamples (anti-aliasing), 0 for none.
         emission: Emission of every material in the overview (the robot's view uses 1).
         ambient: Ambient light of the headlight, per colour channel.
