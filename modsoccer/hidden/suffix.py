@@ -9,7 +9,7 @@ suffix tree over the history does that, as in McCallum's utile suffix memory (19
 - the root has one node per observed state ``s_t``, whose row is ``s_t`` itself (an unsplit
   table is the plain table);
 - a node at depth ``d`` stands for the last ``d`` observations and the ``d - 1`` actions
-  between them; splitting it gives it one child per ``(a_{t-d+1}, s_{t-d})`` seen in its
+  between them; splitting it gives it one child per ``(s_{t-d}, a_{t-d+1})`` seen in its
   context, each a new row, and a *rest* row for contexts not seen before the split;
 - a decision's row is found by walking from ``s_t`` down the tree along the history, as far
   as the tree goes.
@@ -29,7 +29,7 @@ from modsoccer.errors import UsageError
 from modsoccer.learning.qtable import QTable
 
 START = (-1, -1)
-"""The key of a context that reaches back to the episode's start: no action, no state."""
+"""The key of a context that reaches back to the episode's start: no state, no action."""
 
 
 class SuffixTreeMapper:
@@ -102,7 +102,7 @@ class SuffixTreeMapper:
         back = len(history) - 1 - depth  # index of s_{t-depth}
         if back < 0:
             return START
-        return history[back + 1][1], history[back][0]
+        return history[back][0], history[back + 1][1]
 
     def _splittable(self, node: int) -> bool:
         # A context reaching back to the episode's start has nothing further back.
@@ -258,7 +258,7 @@ class SuffixTreeMapper:
             path.append(self._key[node])
             node = self._parent[node]
         words = [describe_state(node)]
-        for action, state in reversed(path):
+        for state, action in reversed(path):
             if (action, state) == START:
                 words.append("(start)")
             else:
@@ -280,9 +280,9 @@ class SuffixTreeMapper:
 
         """
         seen = sorted(
-            (row, action, state, count)
+            (row, state, action, count)
             for row, counts in enumerate(self._seen)
-            for (action, state), count in counts.items()
+            for (state, action), count in counts.items()
         )
         arrays = {
             "shape": np.asarray([self.n_base, self.n_actions, self.max_depth], dtype=np.int64),
@@ -350,7 +350,7 @@ class SuffixTreeMapper:
         mapper._row_rest = get["row_rest"].tolist()
         mapper._row_live = get["row_live"].tolist()
         mapper._seen = [{} for _ in rows]
-        for row, action, state, count in get["seen"].tolist():
-            mapper._seen[row][(action, state)] = count
+        for row, state, action, count in get["seen"].tolist():
+            mapper._seen[row][(state, action)] = count
         mapper._history = [tuple(entry) for entry in get["history"].tolist()]
         return mapper
