@@ -2,9 +2,9 @@
 policy; and the command-line options that choose one (``--run DIR [--method M] | --policy P``).
 
 Coordinators register in :data:`METHODS` (``--method M`` with ``--run`` at a reproduce run):
-each entry is a function ``(run_dir, which) -> Decider`` (see :class:`modsoccer.playback.Decider`)
-whose ``space`` is the composite state space it encodes percepts with and whose ``values``
-names one row per module and one for the coordinator (``{"shoot", "avoid", "coordinator"}``).
+each entry is a function ``(run_dir, which) -> Decider`` (see :class:`modsoccer.playback.Decider`),
+most simply a :class:`TableDecider` over the composite space whose ``rows`` name one row per
+module and one for the coordinator (``{"shoot", "avoid", "coordinator"}``).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from modsoccer.macro import MacroSettings
 from modsoccer.playback import Decider, Scripted, task_space
 from modsoccer.states import StateSpace
 
-# Coordination methods by name, each ``(run_dir, which) -> Decider``: filled in by the
-# coordination package as its methods land (``register_method``).
+# Coordination methods by name, each ``(run_dir, which) -> Decider``: filled in as the
+# coordinators' run folders land (``register_method``).
 METHODS: dict[str, Callable[[Path, str], Decider]] = {}
 
 
@@ -30,42 +30,82 @@ def register_method(name: str, factory: Callable[[Path, str], Decider]) -> None:
     METHODS[name] = factory
 
 
-class ModuleDecider:
-    """A behaviour module's training run, acting greedily as ``modsoccer evaluate`` does.
-
-    One :func:`modsoccer.training.greedy_policy` serves all episodes, as in
-    :func:`modsoccer.evaluation.evaluate_run`, so that a recording or video of
-    ``--run R --seed S`` shows the very episodes that ``evaluate --run R --seed S`` scores;
-    it sets aside the actions that left the state unchanged, as evaluation does.
+class TableDecider:
+    """A decider that acts greedily on a table of action values over a state space, as
+    evaluation does (:class:`modsoccer.learning.greedy.GreedyPolicy`: ties broken by a seeded
+    generator, the actions that left the state unchanged set aside). One greedy policy serves
+    all episodes, as in :func:`modsoccer.evaluation.evaluate_run`, so that the same seed plays
+    the episodes evaluation scores.
 
     Args:
-        run_dir: The training run's folder.
-        which: ``last`` (the checkpoint's table) or ``best``.
+        name: What it is, for captions and metadata.
+        space: The state space its percepts are encoded with.
+        table: ``(space.n, n_actions)`` action values it acts on.
+        rows: The named action-value rows of a state to log (e.g. the modules' and the
+            coordinator's); by default ``{"q": table[s]}``.
+        perception: What it was trained with.
+        macro: When its macro-actions end.
+        seconds: Its episodes' time limit; ``None`` for the task's.
+        record: Where it came from, for the recording's metadata.
+        kind: What it is, for the metadata: ``module``, ``coordinator``...
     """
 
-    def __init__(self, run_dir: str | Path, which: str = "best") -> None:
-        from modsoccer.modules import MODULES, make_space
-        from modsoccer.training import greedy_policy, load_run
+    def __init__(
+        self,
+        name: str,
+        space: StateSpace,
+        table: np.ndarray,
+        rows: Callable[[int], dict[str, np.ndarray]] | None = None,
+        perception: str = "projected",
+        macro: MacroSettings | None = None,
+        seconds: float | None = None,
+        record: dict | None = None,
+        kind: str = "coordinator",
+    ) -> None:
+        from modsoccer.learning.greedy import greedy_policy
 
-        settings, q, run = load_run(run_dir, which)
-        self.module = settings.module
-        self.name = f"{self.module} module ({which} of {Path(run_dir).name})"
-        self.q = q
-        self.space: StateSpace = make_space(MODULES[self.module])
-        self.perception = settings.perception
-        self.macro: MacroSettings = settings.macro
-        self.seconds = settings.episode_seconds or MODULES[self.module].episode_seconds
-        self.run = {"run": str(run_dir), "which": which, "q_steps": run.get("q_steps")}
-        self._policy = greedy_policy(q)
+        if table.shape[0] != space.n:
+            raise UsageError(f"{name}: a table of {table.shape[0]} states for {space.n} states")
+        self.name = name
+        self.space = space
+        self.table = table
+        self._rows = rows or (lambda s: {"q": table[s]})
+        self.perception = perception
+        self.macro = macro or MacroSettings()
+        self.seconds = seconds
+        self.run = record or {}
+        self.kind = kind
+        self._policy = greedy_policy(table)
 
     def reset(self) -> None:
-        """Nothing to forget: the greedy policy is evaluation's, one for all episodes."""
+        """Nothing to forget: evaluation's greedy policy is one for all episodes."""
 
     def act(self, state: int) -> int:  # noqa: D102
         return int(self._policy(state))
 
     def values(self, state: int) -> dict[str, np.ndarray]:  # noqa: D102
-        return {self.module: np.array(self.q.values[state], dtype=float)}
+        return {k: np.array(v, dtype=float) for k, v in self._rows(state).items()}
+
+
+def module_decider(run_dir: str | Path, which: str = "best") -> TableDecider:
+    """A behaviour module's training run, acting greedily on its ``which`` Q table."""
+    from modsoccer.modules import MODULES, make_space
+    from modsoccer.training import load_run
+
+    settings, q, run = load_run(run_dir, which)
+    module = settings.module
+    values = q.values
+    return TableDecider(
+        name=f"{module} module ({which} of {Path(run_dir).name})",
+        space=make_space(MODULES[module]),
+        table=values,
+        rows=lambda s: {module: values[s]},
+        perception=settings.perception,
+        macro=settings.macro,
+        seconds=settings.episode_seconds or MODULES[module].episode_seconds,
+        record={"run": str(run_dir), "which": which, "q_steps": run.get("q_steps")},
+        kind="module",
+    )
 
 
 def scripted(name: str, seed: int, task: str, perception: str = "camera") -> Scripted:
@@ -126,7 +166,7 @@ def source_from_args(args: argparse.Namespace) -> Decider | Scripted:
     if not run_dir.is_dir():
         raise UsageError(f"--run {run_dir} is not a folder")
     if args.method is None:
-        source: Decider = ModuleDecider(run_dir, args.which)
+        source: Decider = module_decider(run_dir, args.which)
     elif args.method in METHODS:
         source = METHODS[args.method](run_dir, args.which)
     else:

@@ -347,7 +347,7 @@ def run_metadata(source: Decider | Scripted, task: str, seed: int, episodes: int
         "env_seed": env_seed(source, seed),
         "episodes": episodes,
         "source": source.name,
-        "kind": "scripted" if isinstance(source, Scripted) else type(source).__name__,
+        "kind": "scripted" if isinstance(source, Scripted) else getattr(source, "kind", ""),
         "perception": source.perception,
         "seconds": source.seconds,
         "actions": list(modsoccer.ACTIONS),

@@ -19,7 +19,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 import modsoccer
 from modsoccer.cli import main
-from modsoccer.deciders import ModuleDecider, scripted
+from modsoccer.deciders import module_decider, scripted
 from modsoccer.errors import UsageError
 from modsoccer.io import mcap_log
 from modsoccer.macro import MacroEnv
@@ -90,7 +90,7 @@ def test_macro_hook_sees_the_reset_and_every_primitive():
 def test_module_run_plays_the_episodes_evaluate_scores(shoot_run):
     from modsoccer.evaluation import evaluate_run
 
-    steps = list(play(ModuleDecider(shoot_run, "best"), "shoot", 5, 3))
+    steps = list(play(module_decider(shoot_run, "best"), "shoot", 5, 3))
     ends = [s for s in steps if s.last]
     scores = evaluate_run(str(shoot_run), episodes=3, seed=5, which="best")
     assert len(ends) == 3
@@ -317,7 +317,7 @@ def test_record_command_writes_a_module_run_with_its_values(shoot_run, tmp_path,
     assert len(q) == len(steps) - 1  # every primitive; the reset has no decision
     assert set(q[0].data["values"]) == {"shoot"} and len(q[0].data["values"]["shoot"]) == 7
     run = dict(mcap_log.read_metadata(out))["run"]
-    assert run["kind"] == "ModuleDecider" and run["which"] == "best"
+    assert run["kind"] == "module" and run["which"] == "best"
 
 
 @pytest.mark.parametrize(
@@ -391,3 +391,37 @@ def test_scene_draws_each_object_in_its_own_frame():
     car = entities["car"]
     assert len(car.cubes) + len(car.cylinders) + len(car.spheres) == len(visual)
     env.close()
+
+
+def test_a_registered_method_records_the_modules_and_coordinator_rows(
+    shoot_run, tmp_path, monkeypatch
+):
+    from modsoccer.deciders import METHODS, TableDecider
+    from modsoccer.states import shoot_avoid_space
+    from modsoccer.training import load_run
+
+    def summation(run_dir, which):  # the shape of what the coordinators register
+        _, q, _ = load_run(run_dir, which)
+        avoid = np.linspace(-0.3, 0.0, 77).reshape(11, 7)
+        table = np.repeat(q.values, 11, axis=0) + np.tile(avoid, (q.values.shape[0], 1))
+
+        def rows(s):
+            return {"shoot": q.values[s // 11], "avoid": avoid[s % 11], "coordinator": table[s]}
+
+        return TableDecider("summation", shoot_avoid_space(), table, rows, seconds=2.0)
+
+    monkeypatch.setitem(METHODS, "summation", summation)
+    out = tmp_path / "sum.mcap"
+    args = ["record", "--task", "shoot_avoid", "--run", str(shoot_run), "--method", "summation"]
+    assert main([*args, "--no-overview", "--out", str(out)]) == 0
+    q = [m.data for m in mcap_log.read_messages(out, ["/q"])]
+    assert q and all(set(r["values"]) == {"shoot", "avoid", "coordinator"} for r in q)
+    for r in q:
+        v = r["values"]
+        assert np.allclose(np.add(v["shoot"], v["avoid"]), v["coordinator"])
+    run = dict(mcap_log.read_metadata(out))["run"]
+    assert (run["kind"], run["source"], run["space"]) == (
+        "coordinator",
+        "summation",
+        "CompositeSpace",
+    )
