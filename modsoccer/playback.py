@@ -209,7 +209,7 @@ def play(
         image = observation["camera"] if "camera" in observation else cams["camera"]()
         return image, cams["overview"]() if "overview" in cams else None
 
-    recorder = _Recorder(source.space, frames, env)
+    recorder = _StepBuilder(source.space, frames, env)
     try:
         if isinstance(source, Scripted):
             yield from _scripted(source, env, perceive, recorder, episodes)
@@ -222,7 +222,7 @@ def play(
         env.close()
 
 
-class _Recorder:
+class _StepBuilder:
     """Turns each timestep into a :class:`Step`, with the decision it belongs to."""
 
     def __init__(self, space: StateSpace, frames, env) -> None:
@@ -296,7 +296,7 @@ class _Recorder:
         yield from pending
 
 
-def _decided(decider: Decider, macro, recorder: _Recorder, episodes: int) -> Iterator[Step]:
+def _decided(decider: Decider, macro, recorder: _StepBuilder, episodes: int) -> Iterator[Step]:
     for _ in range(episodes):
         recorder.begin()
         decider.reset()
@@ -313,7 +313,7 @@ def _decided(decider: Decider, macro, recorder: _Recorder, episodes: int) -> Ite
 
 
 def _scripted(
-    source: Scripted, env, perceive, recorder: _Recorder, episodes: int
+    source: Scripted, env, perceive, recorder: _StepBuilder, episodes: int
 ) -> Iterator[Step]:
     space = source.space
     for _ in range(episodes):
