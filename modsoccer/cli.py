@@ -15,6 +15,7 @@ COMMAND_MODULES = (
     "modsoccer.rollout",
     "modsoccer.training",
     "modsoccer.evaluation",
+    "modsoccer.experiments.reproduce",
     "modsoccer.bench",
     "modsoccer.recording",
     "modsoccer.videos",

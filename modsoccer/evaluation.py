@@ -102,6 +102,13 @@ def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int)
     episode contributes the primitives left until its goal. States never seen on the way to a
     goal get NaN.
     """
+    return steps_to_goal_counts(macro, policy, episodes, n_states)[0]
+
+
+def steps_to_goal_counts(
+    macro: MacroEnv, policy: Policy, episodes: int, n_states: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`steps_to_goal`, and how many decisions on the way to a goal each mean is of."""
     total = np.zeros(n_states)
     count = np.zeros(n_states)
     for _ in range(episodes):
@@ -113,7 +120,7 @@ def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int)
             total[s] += result.primitives - t
             count[s] += 1
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan), count
 
 
 def evaluate_run(

@@ -78,8 +78,13 @@ class ModularSettings:
         max_iter: ISODATA's iterations ``I``.
         random_state: Seeds ISODATA (its splits); the areas are a function of the modules'
             tables and these settings.
-        gamma_c: The per-primitive discount of the re-learning area; ``None``: estimated from
-            the shooter's values and ``steps(shoot, s)`` (:func:`border_discount`).
+        border: ``gamma_c``: the re-learning area discounts per primitive by ``gamma_c``, so
+            that values mean the same on both sides of the border (the module docstring);
+            ``per_action``: it discounts each macro-action by the modules' gamma, as
+            re-learning does (the paper's "inadequate discount", for comparison).
+        gamma_c: ``gamma_c`` itself; ``None``: estimated from the shooter's values and
+            ``steps(shoot, s)`` (:func:`border_discount`). A shooter that never scores gives
+            no estimate, and then the area discounts per action.
         steps_episodes: Rollouts of the shooter's greedy policy that measure ``steps``.
     """
 
@@ -89,12 +94,15 @@ class ModularSettings:
     merge_distance: float = 0.0
     max_iter: int = 50
     random_state: int = 0
+    border: str = "gamma_c"
     gamma_c: float | None = None
     steps_episodes: int = 100
 
     def __post_init__(self) -> None:
         if self.n_clusters < 2:
             raise UsageError(f"n_clusters must be at least 2 (the kernels'), got {self.n_clusters}")
+        if self.border not in ("gamma_c", "per_action"):
+            raise UsageError(f"border must be gamma_c or per_action, got {self.border!r}")
         if self.gamma_c is not None and not 0.0 < self.gamma_c <= 1.0:
             raise UsageError(f"gamma_c must be in (0, 1], got {self.gamma_c}")
 
@@ -215,3 +223,29 @@ class Modular(Coordinator):
                 "avoid": self.modules.describe(kernels[1]),
             },
         }
+
+
+def measure_border_discount(
+    modules: ModuleTables, seed: int, episodes: int, perception: str = "projected", macro=None
+) -> tuple[float | None, np.ndarray, np.ndarray]:
+    """``gamma_c`` from the shooter's values and ``steps(shoot, s)``, measured by ``episodes``
+    rollouts of its greedy policy in its own task (``shoot``).
+
+    Returns:
+        ``(gamma_c, steps, counts)``: the discount (``None`` if no rollout scored),
+        ``steps(shoot, s)`` of every shooting state (NaN where no rollout passed on its way to
+        a goal) and how many decisions each mean is of.
+    """
+    from modsoccer.evaluation import steps_to_goal_counts
+    from modsoccer.learning.greedy import greedy_policy
+    from modsoccer.modules import MODULES, module_env
+
+    env = module_env(MODULES["shoot"], seed, perception, None, macro)
+    steps, counts = steps_to_goal_counts(
+        env, greedy_policy(modules.shoot), episodes, modules.shoot.shape[0]
+    )
+    try:
+        gamma_c = border_discount(modules.shoot.max(axis=1), steps, counts)
+    except UsageError:
+        gamma_c = None
+    return gamma_c, steps, counts

@@ -1,0 +1,82 @@
+"""Experiment presets: TOML files (``presets/quick.toml``, ``presets/paper.toml``, or one of the
+user's) read into a frozen :class:`ReproduceSettings`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from modsoccer.errors import UsageError
+
+PRESETS = ("quick", "paper")
+
+
+@dataclass(frozen=True)
+class ReproduceSettings:
+    """What ``modsoccer reproduce`` runs.
+
+    Attributes:
+        name: The preset's name.
+        seeds: How many runs (seeds ``0 .. seeds - 1``); the paper averages 10.
+        modules: ``shipped`` (the package's module runs where it has one for the seed, trained
+            here otherwise) or ``train`` (every module trained from scratch).
+        eval_episodes: Held-out greedy episodes per method and run.
+        eval_seed: Their seed is ``eval_seed + run seed``: no learner ever sees them (learners'
+            seeds are spawned from the run seed by ``SeedSequence``).
+        convergence_tol_pct: A learner has converged from the first curve point after which
+            its greedy policy never changes by more than this (the curve's
+            ``policy_change_pct``); the same rule for re-learning and modular learning.
+        module: ``TrainSettings`` overrides per module (``{"avoid": {"eval_every": ...}}``),
+            for modules trained here.
+        coordination: ``CoordinationSettings`` overrides for every method.
+        method: ``CoordinationSettings`` overrides per method, after ``coordination``.
+    """
+
+    name: str = "custom"
+    seeds: int = 2
+    modules: str = "shipped"
+    eval_episodes: int = 100
+    eval_seed: int = 900_000
+    convergence_tol_pct: float = 2.0
+    module: dict[str, dict] = field(default_factory=dict)
+    coordination: dict[str, Any] = field(default_factory=dict)
+    method: dict[str, dict] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.seeds < 1:
+            raise UsageError(f"seeds must be at least 1, got {self.seeds}")
+        if self.modules not in ("shipped", "train"):
+            raise UsageError(f"modules must be shipped or train, got {self.modules!r}")
+        if self.eval_episodes < 1:
+            raise UsageError(f"eval_episodes must be positive, got {self.eval_episodes}")
+
+    def method_settings(self, method: str) -> dict:
+        """The ``CoordinationSettings`` overrides of ``method``."""
+        return {**self.coordination, **self.method.get(method, {}), "method": method}
+
+
+def load_preset(name_or_path: str) -> ReproduceSettings:
+    """A preset by name (:data:`PRESETS`) or a TOML file of the same form."""
+    if name_or_path in PRESETS:
+        text = resources.files("modsoccer.experiments") / "presets" / f"{name_or_path}.toml"
+        raw = tomllib.loads(text.read_text())
+        where = f"preset {name_or_path}"
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise UsageError(f"no preset {name_or_path!r}: choose {', '.join(PRESETS)} or a file")
+        try:
+            raw = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as error:
+            raise UsageError(f"{path} is not valid TOML: {error}") from None
+        where = str(path)
+    known = {f.name for f in dataclasses.fields(ReproduceSettings)}
+    unknown = set(raw) - known
+    if unknown:
+        raise UsageError(f"{where}: unknown keys {sorted(unknown)}; known are {sorted(known)}")
+    return ReproduceSettings(**raw)

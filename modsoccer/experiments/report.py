@@ -1,0 +1,287 @@
+"""The reproduction's outputs: Table 1 and Table 2 as CSV beside the paper's values, a markdown
+report, and its figures.
+
+What the columns count (:mod:`modsoccer.evaluation`): success of shooting is the share of
+held-out episodes ending in a goal; steps are primitives (0.1 s); steps to collision is all
+primitives over all collisions of a method's episodes, as the paper's Table 1 reports it
+(larger than the steps to shooting because it spans episodes); steps to shooting is the mean
+length of the successful episodes.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from modsoccer.experiments.runner import Outcome
+
+# The paper's Table 1 (average over 10 runs) and Table 2.
+PAPER_TABLE1 = {
+    "only_shooting": (50.3, 62.5, 131.2),
+    "summation": (36.1, 172.3, 231.2),
+    "avoidance_switching": (39.5, 6207.4, 414.4),
+    "shooting_switching": (49.6, 95.2, 273.5),
+    "relearning": (60.8, 5048.5, 128.3),
+    "modular": (57.3, 3624.8, 138.6),
+}
+PAPER_TABLE2 = {
+    "relearning": {"convergence": 718.5, "states_learned": 11132},
+    "modular": {"convergence": 128.9, "states_learned": 395},
+}
+METRICS = (
+    ("success_pct", "success_pct"),
+    ("steps_to_collision", "mean_steps_to_collision"),
+    ("steps_to_shoot", "mean_steps_to_shoot"),
+)
+METHODS = tuple(PAPER_TABLE1)
+
+
+def convergence(curve: list[dict], tol_pct: float) -> dict | None:
+    """The first curve point after which the greedy policy never changes by more than
+    ``tol_pct`` (``policy_change_pct``, visit-weighted), or ``None`` if it never settles.
+    """
+    changes = [row["policy_change_pct"] for row in curve]
+    for i, row in enumerate(curve):
+        if all(c is None or c <= tol_pct for c in changes[i + 1 :]):
+            last = changes[-1]
+            still_changing = i == len(curve) - 1 and last is not None and last > tol_pct
+            return None if still_changing else row
+    return None
+
+
+def _mean_std(values: list[float | None]) -> tuple[float | None, float | None]:
+    present = [v for v in values if v is not None and not math.isnan(v)]
+    if not present:
+        return None, None
+    std = float(np.std(present, ddof=1)) if len(present) > 1 else 0.0
+    return float(np.mean(present)), std
+
+
+def _interval(differences: list[float]) -> tuple[float, float, float] | None:
+    """Mean and 95 % t-interval of paired differences (``None`` with fewer than 2)."""
+    if len(differences) < 2:
+        return None
+    from scipy import stats
+
+    d = np.asarray(differences, float)
+    half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / math.sqrt(len(d))
+    return float(d.mean()), float(d.mean() - half), float(d.mean() + half)
+
+
+def _fmt(value, digits: int = 1) -> str:
+    return "–" if value is None else f"{value:,.{digits}f}"
+
+
+def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, workers: int) -> dict:
+    """Write ``table1.csv``, ``table2.csv``, ``report.md`` and the figures; return a summary."""
+    from modsoccer.learning.runfolder import read_curve_csv, write_json
+
+    failed = sorted(name for name, o in outcomes.items() if not o.ok)
+    seeds = range(settings.seeds)
+    results = {
+        m: [outcomes.get(f"seed{s}/{m}") for s in seeds] for m in METHODS
+    }  # per method, per seed
+    evals = {m: [o.summary if o and o.ok else None for o in rows] for m, rows in results.items()}
+
+    table1 = []
+    for method in METHODS:
+        row = {"method": method, "runs": sum(e is not None for e in evals[method])}
+        for (column, key), paper in zip(METRICS, PAPER_TABLE1[method], strict=True):
+            mean, std = _mean_std([e[key] if e else None for e in evals[method]])
+            row |= {column: mean, f"{column}_std": std, f"paper_{column}": paper}
+        table1.append(row)
+
+    table2 = []
+    for method in ("relearning", "modular"):
+        conv_steps, conv_s, learned, total = [], [], [], []
+        for seed in seeds:
+            e = evals[method][seed]
+            folder = out / f"seed{seed}" / method
+            if e is None or not (folder / "curve.csv").is_file():
+                continue
+            point = convergence(read_curve_csv(folder / "curve.csv"), settings.convergence_tol_pct)
+            conv_steps.append(point["env_steps"] if point else None)
+            conv_s.append(point["wall_seconds"] if point else None)
+            learned.append(e["states_learned"])
+            total.append(e["states_total"])
+        row = {"method": method, "runs": len(learned)}
+        for column, values in (
+            ("convergence_steps", conv_steps),
+            ("convergence_s", conv_s),
+            ("states_learned", learned),
+            ("states_total", total),
+        ):
+            mean, std = _mean_std(values)
+            row |= {column: mean, f"{column}_std": std}
+        row["paper_convergence"] = PAPER_TABLE2[method]["convergence"]
+        row["paper_states_learned"] = PAPER_TABLE2[method]["states_learned"]
+        row["paper_states_total"] = 11132
+        t1 = next(r for r in table1 if r["method"] == method)
+        for column, _ in METRICS:
+            row[column] = t1[column]
+            row[f"paper_{column}"] = t1[f"paper_{column}"]
+        table2.append(row)
+
+    differences = {}
+    for column, key in METRICS:
+        pairs = [
+            (m[key], r[key])
+            for m, r in zip(evals["modular"], evals["relearning"], strict=True)
+            if m and r and m[key] is not None and r[key] is not None
+        ]
+        differences[column] = _interval([m - r for m, r in pairs])
+
+    _write_csv(out / "table1.csv", table1)
+    _write_csv(out / "table2.csv", table2)
+    figures = _figures(settings, out)
+    text = _markdown(settings, table1, table2, differences, seconds, workers, failed, figures)
+    from modsoccer.io.atomic import atomic_path
+
+    with atomic_path(out / "report.md") as tmp:
+        tmp.write_text(text)
+    summary = {
+        "report": str(out / "report.md"),
+        "table1": table1,
+        "table2": table2,
+        "modular_minus_relearning": differences,
+        "seconds": round(seconds, 1),
+        "workers": workers,
+        "failed": failed,
+        "errors": {name: outcomes[name].error for name in failed},
+    }
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    from modsoccer.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+
+
+def _figures(settings, out: Path) -> list[str]:
+    """The figures the report shows (each skipped, with its reason, if it cannot be made)."""
+    from modsoccer.experiments import figures
+
+    made = []
+    for name, make in (("curves.png", figures.curves), ("fig7.png", figures.fig7)):
+        try:
+            if make(settings, out, out / name):
+                made.append(name)
+        except Exception as error:  # noqa: BLE001 - a figure never sinks the tables
+            made.append(f"{name} not made: {type(error).__name__}: {error}")
+    return made
+
+
+def _markdown(settings, table1, table2, differences, seconds, workers, failed, figures) -> str:
+    lines = [
+        f"# Reproduction of Uchibe, Asada and Hosoda (1996), preset `{settings.name}`",
+        "",
+        f"{settings.seeds} runs (seeds 0 to {settings.seeds - 1}); each method evaluated "
+        f"greedily on {settings.eval_episodes} held-out episodes of `shoot_avoid` (seed "
+        f"{settings.eval_seed} + run seed, which no learner saw), the keeper chasing. "
+        f"Modules: {settings.modules} (one seed's modules are shared by its six coordinators). "
+        f"Wall time {seconds / 60:.1f} min on {workers} worker(s).",
+        "",
+        "Steps are primitives of 0.1 s. Steps to collision: all primitives over all "
+        "collisions of a method's episodes (the paper's definition). Mean ± standard "
+        "deviation over runs; the paper's value beside ours.",
+        "",
+        "## Table 1",
+        "",
+        "| method | success of shooting (%) | paper | steps to collision | paper | "
+        "steps to shooting | paper |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in table1:
+        cells = []
+        for column, _ in METRICS:
+            std = r[f"{column}_std"]
+            ours = _fmt(r[column]) + ("" if std is None else f" ± {_fmt(std)}")
+            cells += [ours, _fmt(r[f"paper_{column}"])]
+        lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Table 2: re-learning against modular learning",
+        "",
+        "Convergence: the first curve point after which the greedy policy never changes by "
+        f"more than {settings.convergence_tol_pct} % (visit-weighted share of states whose "
+        "greedy action changed since the previous curve point), the same rule for both. "
+        "States learned: the composite states a method learns in (re-learning: all of them; "
+        "modular learning: its re-learning area). The paper's composite space has 11,132 "
+        "states (its shooting space has line states too); ours has 3,509 (319 shooting x 11 "
+        "avoiding).",
+        "",
+        "| | relearning | paper | modular | paper |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    rl, md = table2
+    for label, column, paper_key in (
+        ("convergence (primitives)", "convergence_steps", "paper_convergence"),
+        ("convergence (wall s)", "convergence_s", None),
+        ("states learned", "states_learned", "paper_states_learned"),
+        ("success of shooting (%)", "success_pct", "paper_success_pct"),
+        ("steps to collision", "steps_to_collision", "paper_steps_to_collision"),
+        ("steps to shoot", "steps_to_shoot", "paper_steps_to_shoot"),
+    ):
+        cells = []
+        for r in (rl, md):
+            cells += [_fmt(r.get(column), 0), _fmt(r.get(paper_key), 1) if paper_key else ""]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if rl.get("convergence_steps") and md.get("convergence_steps"):
+        ratio = rl["convergence_steps"] / md["convergence_steps"]
+        lines += ["", f"Re-learning takes {ratio:.1f}x as long to converge (the paper: 5.6x)."]
+    if rl.get("states_total"):
+        share = 100 * (md.get("states_learned") or 0) / rl["states_total"]
+        lines += [f"Modular learning learns in {share:.1f} % of the states (the paper: 3.5 %)."]
+    lines += ["", "## Modular minus re-learning, paired by run (mean and 95 % t-interval)", ""]
+    for column, interval in differences.items():
+        if interval is None:
+            lines.append(f"- {column}: fewer than 2 runs")
+        else:
+            lines.append(f"- {column}: {interval[0]:+.1f} [{interval[1]:+.1f}, {interval[2]:+.1f}]")
+    lines += ["", "## Orderings of the paper's Table 1", ""]
+    lines += _orderings(table1)
+    lines += ["", "## Figures", ""]
+    for figure in figures:
+        lines.append(f"![{figure}]({figure})" if figure.endswith(".png") else f"- {figure}")
+    if failed:
+        lines += ["", "## Failed runs", "", *[f"- {name}" for name in failed]]
+    return "\n".join(lines) + "\n"
+
+
+def _orderings(table1: list[dict]) -> list[str]:
+    """For each column, the paper's ranking of the methods and ours, and the pairs reversed."""
+    out = []
+    for column, _ in METRICS:
+        better_low = column == "steps_to_shoot"
+        ours = {r["method"]: r[column] for r in table1 if r[column] is not None}
+        paper = {r["method"]: r[f"paper_{column}"] for r in table1}
+
+        def ranking(values, better_low=better_low):
+            return sorted(values, key=lambda m: values[m], reverse=not better_low)
+
+        reversed_pairs = [
+            f"{a} > {b}"
+            for i, a in enumerate(ranking(paper))
+            for b in ranking(paper)[i + 1 :]
+            if a in ours and b in ours and (ours[a] < ours[b]) != better_low and ours[a] != ours[b]
+        ]
+        out.append(
+            f"- {column}: paper {' > '.join(ranking(paper))}; ours {' > '.join(ranking(ours))}"
+            + (f". Reversed here: {', '.join(reversed_pairs)}." if reversed_pairs else ".")
+        )
+    return out
+
+
+def load_summary(out: str | Path) -> dict:
+    """The ``summary.json`` of a finished reproduction."""
+    return json.loads((Path(out) / "summary.json").read_text())

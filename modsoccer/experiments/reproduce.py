@@ -1,0 +1,164 @@
+"""``modsoccer reproduce``: the paper's Tables 1 and 2 (and Fig. 7), side by side with its
+numbers.
+
+For each run (seed): the two modules (trained here, or the package's shipped runs), the six
+coordinators of Table 1 on ``shoot_avoid`` with the chasing keeper (the four fixed ones
+evaluated, re-learning and modular learning learned then evaluated), each greedy on held-out
+episodes no learner saw. One seed's modules are shared by that seed's coordinators. Runs are
+processes on all cores (:mod:`.runner`); finished runs are kept and skipped on a rerun, a
+killed one resumes, a failed one is reported and does not sink the others.
+
+The folder it writes::
+
+    DIR/settings.json                 the preset as run
+    DIR/seed<S>/modules/{shoot,avoid}  module runs trained here
+    DIR/seed<S>/<method>/              evaluation.json; a learning run folder for learners
+    DIR/table1.csv  DIR/table2.csv  DIR/report.md  DIR/fig7.png  DIR/curves.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from importlib import resources
+from pathlib import Path
+
+from modsoccer.errors import UsageError
+from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
+from modsoccer.experiments.runner import Job, Outcome, run_jobs
+
+FIXED = ("only_shooting", "summation", "avoidance_switching", "shooting_switching")
+LEARNING = ("relearning", "modular")
+JOBS = "modsoccer.experiments.jobs"
+
+
+def shipped_module(module: str, seed: int) -> Path | None:
+    """The package's own run of ``module`` for ``seed`` (``modsoccer/data/modules``), if any."""
+    folder = resources.files("modsoccer.data") / "modules" / f"{module}-seed{seed}"
+    path = Path(str(folder))
+    return path if (path / "run.json").is_file() else None
+
+
+def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
+    """The jobs of the experiment, with their dependencies."""
+    jobs = []
+    for seed in range(settings.seeds):
+        where = out / f"seed{seed}"
+        runs, after = {}, []
+        for module in ("shoot", "avoid"):
+            shipped = shipped_module(module, seed) if settings.modules == "shipped" else None
+            if shipped is not None:
+                runs[module] = str(shipped)
+                continue
+            runs[module] = str(where / "modules" / module)
+            name = f"seed{seed}/modules/{module}"
+            after.append(name)
+            jobs.append(
+                Job(
+                    name,
+                    f"{JOBS}:train_module",
+                    {
+                        "module": module,
+                        "seed": seed,
+                        "out": runs[module],
+                        "overrides": settings.module.get(module, {}),
+                    },
+                )
+            )
+        common = {
+            "shoot_run": runs["shoot"],
+            "avoid_run": runs["avoid"],
+            "eval_seed": settings.eval_seed + seed,
+            "episodes": settings.eval_episodes,
+        }
+        for method in (*FIXED, *LEARNING):
+            kwargs = {
+                **common,
+                "method": method,
+                "settings": settings.method_settings(method),
+                "out": str(where / method),
+            }
+            if method in LEARNING:
+                kwargs["seed"] = seed
+            function = "learn_method" if method in LEARNING else "evaluate_fixed"
+            jobs.append(Job(f"seed{seed}/{method}", f"{JOBS}:{function}", kwargs, tuple(after)))
+    return jobs
+
+
+def reproduce(
+    settings: ReproduceSettings, out: str | Path, workers: int = 1, progress: bool = True
+) -> dict:
+    """Run the experiment into ``out`` and write its tables, report and figures."""
+    from modsoccer.experiments import report
+    from modsoccer.learning.runfolder import write_json
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    record = {"settings": dataclasses.asdict(settings), "workers": workers}
+    previous = out / "settings.json"
+    if previous.is_file():
+        stored = json.loads(previous.read_text()).get("settings")
+        if stored is not None and stored != json.loads(json.dumps(record["settings"])):
+            raise UsageError(
+                f"{out} holds an experiment of other settings: use another --out, or the same "
+                "preset and options"
+            )
+    write_json(previous, record)
+    start = time.perf_counter()
+    outcomes: dict[str, Outcome] = run_jobs(plan(settings, out), workers, progress)
+    seconds = time.perf_counter() - start
+    return report.write(settings, out, outcomes, seconds, workers)
+
+
+def add_parser(subparsers) -> None:
+    """Register ``modsoccer reproduce``."""
+    p = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the paper's Tables 1 and 2 (and Fig. 7)",
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument(
+        "--preset",
+        default="quick",
+        help=f"{' or '.join(PRESETS)} (default quick), or a TOML file of the same form",
+    )
+    p.add_argument("--seeds", type=int, default=None, help="runs (default: the preset's)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--perception", default=None, help="projected or camera (default: preset's)")
+    p.add_argument("--out", required=True, help="the experiment's folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``modsoccer reproduce``."""
+    import os
+
+    from modsoccer.perception import check_perception
+
+    settings = load_preset(args.preset)
+    changes: dict = {}
+    if args.seeds is not None:
+        changes["seeds"] = args.seeds
+    if args.perception is not None:
+        check_perception(args.perception)
+        changes["coordination"] = {**settings.coordination, "perception": args.perception}
+        changes["module"] = {
+            m: {**settings.module.get(m, {}), "perception": args.perception}
+            for m in ("shoot", "avoid")
+        }
+    settings = dataclasses.replace(settings, **changes)
+    workers = args.workers or os.cpu_count() or 1
+    summary = reproduce(settings, args.out, workers, progress=not args.no_progress)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"report: {summary['report']}")
+        if summary["failed"]:
+            print(f"failed runs: {', '.join(summary['failed'])}")
+    return 1 if summary["failed"] else 0
