@@ -30,6 +30,38 @@ def register_method(name: str, factory: Callable[[Path, str], Decider]) -> None:
     METHODS[name] = factory
 
 
+def coordinator_decider(run_dir: Path, which: str, method: str) -> TableDecider:
+    """The coordinator ``method`` of a ``modsoccer reproduce`` run: ``run_dir`` is the run's
+    seed folder (``DIR/seed<S>``) or the method's own folder in it.
+    """
+    from modsoccer.experiments.jobs import load_coordinator
+
+    folder = run_dir if (run_dir / "evaluation.json").is_file() else run_dir / method
+    coordinator, table, settings = load_coordinator(folder, which)
+    if coordinator.name != method:
+        raise UsageError(f"{folder} holds {coordinator.name}, not {method}")
+    return TableDecider(
+        name=method,
+        space=coordinator.modules.space,
+        table=table,
+        rows=lambda s: coordinator.values(s, table),
+        perception=settings.perception,
+        macro=settings.macro,
+        seconds=settings.episode_seconds,
+        record={"run": str(folder), "which": which, "method": method},
+    )
+
+
+def _register_coordinators() -> None:
+
+    from modsoccer.coordination import METHODS as COORDINATORS
+
+    for method in COORDINATORS:
+        register_method(
+            method, lambda run_dir, which, m=method: coordinator_decider(Path(run_dir), which, m)
+        )
+
+
 class TableDecider:
     """A decider that acts greedily on a table of action values over a state space, as
     evaluation does (:class:`modsoccer.learning.greedy.GreedyPolicy`: ties broken by a seeded
@@ -175,3 +207,6 @@ def source_from_args(args: argparse.Namespace) -> Decider | Scripted:
     if args.perception is not None:
         source.perception = args.perception
     return source
+
+
+_register_coordinators()

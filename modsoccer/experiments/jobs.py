@@ -89,7 +89,13 @@ def evaluate_fixed(
     metrics = Evaluator(s.perception, s.episode_seconds, s.macro)(
         coordinator.table(), episodes, eval_seed
     )
-    result = {**coordinator.record(), "eval_seed": eval_seed, **metrics}
+    result = {
+        **coordinator.record(),
+        "modules": {"shoot": shoot_run, "avoid": avoid_run},
+        "settings": settings,
+        "eval_seed": eval_seed,
+        **metrics,
+    }
     _write(path, result)
     return result
 
@@ -120,7 +126,7 @@ def learn_method(
     s = coordination_settings({**settings, "method": method})
     modules = _modules(shoot_run, avoid_run)
     coordinator = build(method, modules, s)
-    record = {"modules": modules.source}
+    record = {"module_tables": modules.source}
     gamma = None
     if method == "modular":
         gamma_c, steps, counts = s.modular.gamma_c, None, None
@@ -153,6 +159,8 @@ def learn_method(
     result = {
         **coordinator.record(),
         **record,
+        "modules": {"shoot": shoot_run, "avoid": avoid_run},
+        "settings": settings,
         "eval_seed": eval_seed,
         "best_steps": run.record["q_steps"],
         "states_learned": int(coordinator.learns().sum()),
@@ -163,6 +171,28 @@ def learn_method(
     }
     _write(path, result)
     return result
+
+
+def load_coordinator(method_dir: str | Path, which: str = "best"):
+    """A coordinator of a reproduce run (``DIR/seed<S>/<method>``), as it acts: the
+    coordinator, the table its greedy policy acts on (a learner's ``best`` or ``last`` one) and
+    its settings.
+    """
+    from modsoccer.coordination import build
+    from modsoccer.learning.runfolder import load_run
+
+    method_dir = Path(method_dir)
+    result = _read(method_dir / EVALUATION)
+    if result is None or "modules" not in result:
+        raise UsageError(f"{method_dir} holds no finished coordinator ({EVALUATION})")
+    method = result["method"]
+    s = coordination_settings({**result["settings"], "method": method})
+    modules = _modules(result["modules"]["shoot"], result["modules"]["avoid"])
+    coordinator = build(method, modules, s)
+    table = coordinator.table()
+    if coordinator.learns_online:
+        table = load_run(method_dir, which).q.values
+    return coordinator, table, s
 
 
 def check_run_folder(path: str, module: str) -> None:
