@@ -8,7 +8,7 @@ whose outputs are complete returns their summary at once, one killed half-way re
 its checkpoint (see :mod:`modsoccer.learning.loop`). So rerunning an experiment redoes
 nothing that finished.
 
-Workers are spawned, not forked: a process forked from one that has rendered may hang in the
+Job processes are spawned, not forked: a process forked from one that has rendered may hang in the
 GL library's exit handlers, and spawned workers import the package afresh, as a Ray worker
 on another machine would.
 """
@@ -20,7 +20,6 @@ import multiprocessing
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -107,13 +106,29 @@ def check_jobs(jobs: Sequence[Job]) -> None:
             del waits[name]
 
 
+def _worker(function: str, kwargs: dict[str, Any], conn) -> None:
+    """A job's process: run it and send ``("ok", summary, seconds)`` or ``("error", text)``."""
+    try:
+        summary, seconds = _call_reporting(function, kwargs)
+        conn.send(("ok", summary, seconds))
+    except KeyboardInterrupt:
+        conn.send(("error", "interrupted"))
+    except Exception as error:  # noqa: BLE001 - reported to the parent, never lost
+        conn.send(("error", _one_line(error)))
+    finally:
+        conn.close()
+
+
 def run_jobs(
     jobs: Sequence[Job],
     workers: int = 1,
     progress: bool = True,
     on_done: Callable[[Outcome], None] | None = None,
 ) -> dict[str, Outcome]:
-    """Run ``jobs`` on ``workers`` spawned processes, each when its dependencies succeeded.
+    """Run ``jobs``, at most ``workers`` at once, each when its dependencies succeeded.
+
+    Each job runs in a process of its own: one that dies (killed, out of memory) fails alone,
+    and no job inherits another's memory.
 
     Args:
         jobs: The jobs, in any order.
@@ -124,6 +139,8 @@ def run_jobs(
     Returns:
         Every job's outcome, by name.
     """
+    from multiprocessing.connection import wait
+
     from tqdm import tqdm
 
     if workers < 1:
@@ -131,8 +148,9 @@ def run_jobs(
     check_jobs(jobs)
     pending = {job.name: job for job in jobs}
     outcomes: dict[str, Outcome] = {}
-    running: dict[Future, Job] = {}
+    running: dict[Any, tuple[Job, Any, float]] = {}  # connection -> (job, process, start)
     bar = tqdm(total=len(jobs), unit="run", disable=not progress, desc="runs", leave=False)
+    context = multiprocessing.get_context("spawn")
 
     def finish(outcome: Outcome) -> None:
         outcomes[outcome.name] = outcome
@@ -142,8 +160,15 @@ def run_jobs(
         if on_done is not None:
             on_done(outcome)
 
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    def start(job: Job) -> None:
+        receive, send = context.Pipe(duplex=False)
+        process = context.Process(
+            target=_worker, args=(job.function, job.kwargs, send), name=job.name, daemon=True
+        )
+        process.start()
+        send.close()  # the child holds the sending end; EOF here once it exits
+        running[receive] = (job, process, time.perf_counter())
+
     try:
         while pending or running:
             for name, job in list(pending.items()):
@@ -151,24 +176,35 @@ def run_jobs(
                 if failed:
                     del pending[name]
                     finish(Outcome(name, False, error=f"not run: {', '.join(failed)} failed"))
-                elif all(a in outcomes for a in job.after):
+                elif len(running) < workers and all(a in outcomes for a in job.after):
                     del pending[name]
-                    running[pool.submit(_call_reporting, job.function, job.kwargs)] = job
+                    start(job)
             if not running:
                 continue
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in done:
-                job = running.pop(future)
+            for conn in wait(list(running)):
+                job, process, began = running.pop(conn)
                 try:
-                    summary, seconds = future.result()
-                    finish(Outcome(job.name, True, summary=summary, seconds=round(seconds, 3)))
-                except Exception as error:  # noqa: BLE001 - a worker's failure, or its death
-                    finish(Outcome(job.name, False, error=_one_line(error)))
+                    message = conn.recv()
+                except EOFError:
+                    message = None
+                conn.close()
+                process.join()
+                if message is None:
+                    error = f"its process died (exit code {process.exitcode})"
+                    finish(Outcome(job.name, False, error=error))
+                elif message[0] == "ok":
+                    finish(
+                        Outcome(job.name, True, summary=message[1], seconds=round(message[2], 3))
+                    )
+                else:
+                    finish(Outcome(job.name, False, error=message[1]))
     except KeyboardInterrupt:
-        # Workers got the same SIGINT; their files are atomic and their runs resumable.
-        pool.shutdown(wait=True, cancel_futures=True)
+        # The job processes got the same SIGINT; their files are atomic, their runs resumable.
+        for _, process, _ in running.values():
+            process.join(timeout=30)
+            if process.is_alive():
+                process.kill()
         bar.close()
         raise
-    pool.shutdown(wait=True)
     bar.close()
     return outcomes

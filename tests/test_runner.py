@@ -1,0 +1,50 @@
+"""The experiment runner: dependencies, failures reported without sinking the rest, a dead
+worker survived, bad job lists refused in one line."""
+
+from __future__ import annotations
+
+import pytest
+
+from modsoccer.errors import UsageError
+from modsoccer.experiments.runner import Job, run_jobs
+
+
+def test_jobs_run_after_their_dependencies_and_failures_stay_contained(tmp_path):
+    log = str(tmp_path / "log")
+    jobs = [
+        Job("b", "jobfns:after", {"names": ["a1", "a2"], "log": log}, after=("a1", "a2")),
+        Job("a1", "jobfns:square", {"x": 2, "log": log}),
+        Job("a2", "jobfns:square", {"x": 3, "log": log}),
+        Job("bad", "jobfns:fail", {"message": "no ball in sight"}),
+        Job("downstream", "jobfns:square", {"x": 5}, after=("bad",)),
+        Job("dead", "jobfns:die"),
+        Job("later", "jobfns:square", {"x": 7}, after=("dead",)),
+        Job("alone", "jobfns:square", {"x": 4}),
+    ]
+    seen = []
+    out = run_jobs(jobs, workers=2, progress=False, on_done=lambda o: seen.append(o.name))
+    assert sorted(seen) == sorted(j.name for j in jobs)
+    assert out["a1"].summary == {"x": 2, "square": 4}
+    assert sorted(out["b"].summary["saw"]) == ["2", "3"]  # both dependencies ran before it
+    assert not out["bad"].ok and "no ball in sight" in out["bad"].error
+    assert "\n" not in out["bad"].error
+    assert not out["downstream"].ok and out["downstream"].error == "not run: bad failed"
+    assert not out["dead"].ok and "died (exit code -9)" in out["dead"].error
+    assert not out["later"].ok
+    assert out["alone"].ok and out["alone"].summary["square"] == 16
+
+
+@pytest.mark.parametrize(
+    "jobs, message",
+    [
+        ([Job("a", "jobfns:square"), Job("a", "jobfns:square")], "duplicate"),
+        ([Job("a", "jobfns:square", after=("x",))], "unknown jobs"),
+        (
+            [Job("a", "jobfns:square", after=("b",)), Job("b", "jobfns:square", after=("a",))],
+            "cycle",
+        ),
+    ],
+)
+def test_bad_job_lists_are_refused(jobs, message):
+    with pytest.raises(UsageError, match=message):
+        run_jobs(jobs, workers=1, progress=False)
