@@ -24,8 +24,8 @@ import numpy as np
 from modsoccer.faults import ENV_VAR
 from modsoccer.learning.checkpoint import load_checkpoint
 
-# What differs between two equal runs: wall-clock times.
-TIME_KEYS = frozenset({"wall_seconds", "selection_seconds", "seconds", "convergence_s"})
+# What differs between two equal runs: wall-clock times (keys ending in "seconds", and these).
+TIME_KEYS = frozenset({"convergence_s", "convergence_s_std"})
 TIME_ARRAYS = frozenset({"loop/times", "loop/curve_wall"})
 
 
@@ -68,10 +68,19 @@ def kill_and_resume(
 
 def _without(value, keys: frozenset):
     if isinstance(value, dict):
-        return {k: _without(v, keys) for k, v in value.items() if k not in keys}
+        return {
+            k: _without(v, keys)
+            for k, v in value.items()
+            if k not in keys and not k.endswith("seconds")
+        }
     if isinstance(value, list):
         return [_without(v, keys) for v in value]
     return value
+
+
+def _is_checkpoint(path: Path) -> bool:
+    with np.load(path) as data:
+        return "__meta__" in data.files
 
 
 def assert_same_outputs(a: Path, b: Path, skip: Iterable[str] = ("*.png",)) -> None:
@@ -86,7 +95,12 @@ def assert_same_outputs(a: Path, b: Path, skip: Iterable[str] = ("*.png",)) -> N
         pa, pb = a / name, b / name
         if any(pa.match(pattern) for pattern in skip):
             continue
-        if pa.suffix == ".npz":
+        if pa.suffix == ".npz" and not _is_checkpoint(pa):
+            with np.load(pa) as da, np.load(pb) as db:
+                assert sorted(da.files) == sorted(db.files), name
+                for key in da.files:
+                    assert np.array_equal(da[key], db[key], equal_nan=True), f"{name}: {key}"
+        elif pa.suffix == ".npz":
             ca, cb = load_checkpoint(pa), load_checkpoint(pb)
             assert (ca.spec, ca.settings, ca.seed, ca.steps, ca.rng_state) == (
                 cb.spec,
@@ -109,3 +123,27 @@ def assert_same_outputs(a: Path, b: Path, skip: Iterable[str] = ("*.png",)) -> N
             assert ra == rb, f"{name} differs"
         else:
             assert pa.read_bytes() == pb.read_bytes(), f"{name} differs"
+
+
+def kill_group_when(args: Sequence[str], condition, timeout: float = 300) -> int:
+    """Start ``modsoccer ARGS`` in a session of its own, and SIGKILL the whole process group
+    (the command and every worker it spawned, as a power cut would) as soon as
+    ``condition()`` holds. Returns the exit status (negative: killed; 0: it finished first).
+    """
+    import time
+
+    env = {k: v for k, v in os.environ.items() if k != ENV_VAR}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "modsoccer.cli", *args],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + timeout
+    while process.poll() is None and time.monotonic() < deadline:
+        if condition():
+            os.killpg(process.pid, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    return process.wait(timeout=60)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,19 @@ def _read(path: Path) -> dict | None:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+
+
+def _portable(runs: dict[str, str], out: str) -> dict[str, str]:
+    """Module run paths as written in a method's folder ``out``: relative where they lie in
+    the experiment (so that the folder can move), absolute otherwise (the shipped runs).
+    """
+    base = Path(out).resolve()
+    return {
+        m: os.path.relpath(Path(p).resolve(), base)
+        if Path(p).resolve().is_relative_to(base.parent)
+        else str(Path(p).resolve())
+        for m, p in runs.items()
+    }
 
 
 def coordination_settings(overrides: dict):
@@ -91,13 +105,39 @@ def evaluate_fixed(
     )
     result = {
         **coordinator.record(),
-        "modules": {"shoot": shoot_run, "avoid": avoid_run},
+        "modules": _portable({"shoot": shoot_run, "avoid": avoid_run}, out),
         "settings": settings,
         "eval_seed": eval_seed,
         **metrics,
     }
     _write(path, result)
     return result
+
+
+def evaluate_fixed_methods(
+    methods: list[str],
+    shoot_run: str,
+    avoid_run: str,
+    settings: dict[str, dict],
+    eval_seed: int,
+    episodes: int,
+    out: str,
+) -> dict:
+    """:func:`evaluate_fixed` for several methods in one job (``out/<method>`` each): they
+    share the modules and the episodes, and one process is cheaper than four.
+    """
+    return {
+        method: evaluate_fixed(
+            method,
+            shoot_run,
+            avoid_run,
+            settings[method],
+            eval_seed,
+            episodes,
+            str(Path(out) / method),
+        )
+        for method in methods
+    }
 
 
 def learn_method(
@@ -126,7 +166,7 @@ def learn_method(
     s = coordination_settings({**settings, "method": method})
     modules = _modules(shoot_run, avoid_run)
     coordinator = build(method, modules, s)
-    record = {"module_tables": modules.source}
+    record = {"module_steps": {m: modules.source[m]["q_steps"] for m in ("shoot", "avoid")}}
     gamma = None
     if method == "modular":
         gamma_c, steps, counts = s.modular.gamma_c, None, None
@@ -159,7 +199,7 @@ def learn_method(
     result = {
         **coordinator.record(),
         **record,
-        "modules": {"shoot": shoot_run, "avoid": avoid_run},
+        "modules": _portable({"shoot": shoot_run, "avoid": avoid_run}, out),
         "settings": settings,
         "eval_seed": eval_seed,
         "best_steps": run.record["q_steps"],
@@ -187,7 +227,8 @@ def load_coordinator(method_dir: str | Path, which: str = "best"):
         raise UsageError(f"{method_dir} holds no finished coordinator ({EVALUATION})")
     method = result["method"]
     s = coordination_settings({**result["settings"], "method": method})
-    modules = _modules(result["modules"]["shoot"], result["modules"]["avoid"])
+    runs = {m: method_dir / p for m, p in result["modules"].items()}  # absolute paths stay
+    modules = _modules(str(runs["shoot"]), str(runs["avoid"]))
     coordinator = build(method, modules, s)
     table = coordinator.table()
     if coordinator.learns_online:

@@ -78,14 +78,12 @@ def _fmt(value, digits: int = 1) -> str:
 
 def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, workers: int) -> dict:
     """Write ``table1.csv``, ``table2.csv``, ``report.md`` and the figures; return a summary."""
+    from modsoccer.experiments.reproduce import method_results
     from modsoccer.learning.runfolder import read_curve_csv, write_json
 
     failed = sorted(name for name, o in outcomes.items() if not o.ok)
     seeds = range(settings.seeds)
-    results = {
-        m: [outcomes.get(f"seed{s}/{m}") for s in seeds] for m in METHODS
-    }  # per method, per seed
-    evals = {m: [o.summary if o and o.ok else None for o in rows] for m, rows in results.items()}
+    evals = method_results(outcomes, settings.seeds)  # per method, per seed
 
     table1 = []
     for method in METHODS:

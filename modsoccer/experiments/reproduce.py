@@ -73,18 +73,37 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
             "eval_seed": settings.eval_seed + seed,
             "episodes": settings.eval_episodes,
         }
-        for method in (*FIXED, *LEARNING):
+        fixed = {
+            **common,
+            "methods": list(FIXED),
+            "settings": {m: settings.method_settings(m) for m in FIXED},
+            "out": str(where),
+        }
+        jobs.append(Job(f"seed{seed}/fixed", f"{JOBS}:evaluate_fixed_methods", fixed, tuple(after)))
+        for method in LEARNING:
             kwargs = {
                 **common,
                 "method": method,
                 "settings": settings.method_settings(method),
+                "seed": seed,
                 "out": str(where / method),
             }
-            if method in LEARNING:
-                kwargs["seed"] = seed
-            function = "learn_method" if method in LEARNING else "evaluate_fixed"
-            jobs.append(Job(f"seed{seed}/{method}", f"{JOBS}:{function}", kwargs, tuple(after)))
+            jobs.append(Job(f"seed{seed}/{method}", f"{JOBS}:learn_method", kwargs, tuple(after)))
     return jobs
+
+
+def method_results(outcomes: dict[str, Outcome], seeds: int) -> dict[str, list[dict | None]]:
+    """Each method's evaluation per seed (``None`` where its job failed)."""
+    results: dict[str, list[dict | None]] = {m: [] for m in (*FIXED, *LEARNING)}
+    for seed in range(seeds):
+        fixed = outcomes.get(f"seed{seed}/fixed")
+        for method in FIXED:
+            ok = fixed is not None and fixed.ok
+            results[method].append(fixed.summary[method] if ok else None)
+        for method in LEARNING:
+            o = outcomes.get(f"seed{seed}/{method}")
+            results[method].append(o.summary if o is not None and o.ok else None)
+    return results
 
 
 def reproduce(

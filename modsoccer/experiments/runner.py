@@ -1,5 +1,5 @@
-"""Run many jobs of an experiment on the cores of one machine: processes, dependencies, a
-progress bar over jobs, finished jobs skipped, a failed job reported without sinking the rest.
+"""Run many jobs of an experiment, on the cores of one machine (processes) or on a Ray cluster:
+dependencies, a progress bar over jobs, a failed job reported without sinking the rest.
 
 A :class:`Job` names a function by its import path (so that a fresh worker process can find
 it) and the keyword arguments to call it with; the function does one run's work in its own
@@ -21,7 +21,7 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 from modsoccer.errors import UsageError
 
@@ -119,38 +119,94 @@ def _worker(function: str, kwargs: dict[str, Any], conn) -> None:
         conn.close()
 
 
-def run_jobs(
+class LocalEngine:
+    """The ``local`` backend: each job in a spawned process of its own, at most ``workers``
+    at once. One that dies (killed, out of memory) fails alone, and no job inherits another's
+    memory.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.slots = workers
+        self._context = multiprocessing.get_context("spawn")
+        self._running: dict[Any, tuple[Any, float]] = {}  # connection -> (process, start)
+
+    def submit(self, job: Job) -> Any:
+        """Start ``job``'s process; its handle is the receiving end of its pipe."""
+        receive, send = self._context.Pipe(duplex=False)
+        process = self._context.Process(
+            target=_worker, args=(job.function, job.kwargs, send), name=job.name, daemon=True
+        )
+        process.start()
+        send.close()  # the child holds the sending end; EOF here once it exits
+        self._running[receive] = (process, time.perf_counter())
+        return receive
+
+    def ready(self, handles: Sequence[Any]) -> list[Any]:
+        """Block until at least one job has ended; return the handles of those that have."""
+        from multiprocessing.connection import wait
+
+        return wait(handles)
+
+    def collect(self, handle: Any, job: Job) -> Outcome:
+        """The outcome of an ended job."""
+        process, _ = self._running.pop(handle)
+        try:
+            message = handle.recv()
+        except EOFError:
+            message = None
+        handle.close()
+        process.join()
+        if message is None:
+            error = f"its process died (exit code {process.exitcode})"
+            return Outcome(job.name, False, error=error)
+        if message[0] == "ok":
+            return Outcome(job.name, True, summary=message[1], seconds=round(message[2], 3))
+        return Outcome(job.name, False, error=message[1])
+
+    def stop(self, handles: Sequence[Any]) -> None:
+        """Ctrl-C: the job processes got the same SIGINT; let them end, kill any that won't."""
+        for process, _ in self._running.values():
+            process.join(timeout=30)
+            if process.is_alive():
+                process.kill()
+
+    def close(self) -> None:
+        """Nothing is left running once every job has been collected."""
+
+
+class Engine(Protocol):
+    """Where jobs run: :class:`LocalEngine`, or :class:`~.ray_backend.RayEngine`.
+
+    ``slots`` bounds the jobs in flight; ``None`` submits every ready job at once, to an
+    engine that queues them itself.
+    """
+
+    slots: int | None
+
+    def submit(self, job: Job) -> Any: ...  # noqa: D102
+    def ready(self, handles: Sequence[Any]) -> list[Any]: ...  # noqa: D102
+    def collect(self, handle: Any, job: Job) -> Outcome: ...  # noqa: D102
+    def stop(self, handles: Sequence[Any]) -> None: ...  # noqa: D102
+    def close(self) -> None: ...  # noqa: D102
+
+
+def schedule(
     jobs: Sequence[Job],
-    workers: int = 1,
+    engine: Engine,
     progress: bool = True,
     on_done: Callable[[Outcome], None] | None = None,
 ) -> dict[str, Outcome]:
-    """Run ``jobs``, at most ``workers`` at once, each when its dependencies succeeded.
-
-    Each job runs in a process of its own: one that dies (killed, out of memory) fails alone,
-    and no job inherits another's memory.
-
-    Args:
-        jobs: The jobs, in any order.
-        workers: Processes at once (at least 1).
-        progress: Show a progress bar over jobs.
-        on_done: Called in this process with each outcome as it arrives.
-
-    Returns:
-        Every job's outcome, by name.
+    """Run ``jobs`` on ``engine``, each when its dependencies have succeeded, with a progress
+    bar over jobs; a failed job is reported and its dependants fail without running. The
+    engine is closed at the end; on Ctrl-C it is stopped first and the interrupt raised again.
     """
-    from multiprocessing.connection import wait
-
     from tqdm import tqdm
 
-    if workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {workers}")
     check_jobs(jobs)
     pending = {job.name: job for job in jobs}
     outcomes: dict[str, Outcome] = {}
-    running: dict[Any, tuple[Job, Any, float]] = {}  # connection -> (job, process, start)
+    running: dict[Any, Job] = {}  # handle -> job
     bar = tqdm(total=len(jobs), unit="run", disable=not progress, desc="runs", leave=False)
-    context = multiprocessing.get_context("spawn")
 
     def finish(outcome: Outcome) -> None:
         outcomes[outcome.name] = outcome
@@ -160,15 +216,6 @@ def run_jobs(
         if on_done is not None:
             on_done(outcome)
 
-    def start(job: Job) -> None:
-        receive, send = context.Pipe(duplex=False)
-        process = context.Process(
-            target=_worker, args=(job.function, job.kwargs, send), name=job.name, daemon=True
-        )
-        process.start()
-        send.close()  # the child holds the sending end; EOF here once it exits
-        running[receive] = (job, process, time.perf_counter())
-
     try:
         while pending or running:
             for name, job in list(pending.items()):
@@ -176,35 +223,64 @@ def run_jobs(
                 if failed:
                     del pending[name]
                     finish(Outcome(name, False, error=f"not run: {', '.join(failed)} failed"))
-                elif len(running) < workers and all(a in outcomes for a in job.after):
+                elif (engine.slots is None or len(running) < engine.slots) and all(
+                    a in outcomes for a in job.after
+                ):
                     del pending[name]
-                    start(job)
+                    running[engine.submit(job)] = job
             if not running:
                 continue
-            for conn in wait(list(running)):
-                job, process, began = running.pop(conn)
-                try:
-                    message = conn.recv()
-                except EOFError:
-                    message = None
-                conn.close()
-                process.join()
-                if message is None:
-                    error = f"its process died (exit code {process.exitcode})"
-                    finish(Outcome(job.name, False, error=error))
-                elif message[0] == "ok":
-                    finish(
-                        Outcome(job.name, True, summary=message[1], seconds=round(message[2], 3))
-                    )
-                else:
-                    finish(Outcome(job.name, False, error=message[1]))
+            for handle in engine.ready(list(running)):
+                finish(engine.collect(handle, running.pop(handle)))
     except KeyboardInterrupt:
-        # The job processes got the same SIGINT; their files are atomic, their runs resumable.
-        for _, process, _ in running.values():
-            process.join(timeout=30)
-            if process.is_alive():
-                process.kill()
-        bar.close()
+        # Job files are atomic and runs resumable: stopping mid-run loses no finished work.
+        engine.stop(list(running))
         raise
-    bar.close()
+    finally:
+        engine.close()
+        bar.close()
     return outcomes
+
+
+BACKENDS = ("local", "ray")
+
+
+def run_jobs(
+    jobs: Sequence[Job],
+    workers: int | None = 1,
+    progress: bool = True,
+    on_done: Callable[[Outcome], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
+) -> dict[str, Outcome]:
+    """Run ``jobs``, at most ``workers`` at once, each when its dependencies succeeded.
+
+    Args:
+        jobs: The jobs, in any order.
+        workers: Jobs at once (at least 1): processes (``local``), or the CPUs of the Ray
+            instance started for them (``ray`` without ``address``). ``None``: 1 locally, and
+            as many as the cluster runs at ``address``.
+        progress: Show a progress bar over jobs.
+        on_done: Called in this process with each outcome as it arrives.
+        backend: ``local`` (:class:`LocalEngine`) or ``ray`` (one Ray task a job, the optional
+            extra ``modsoccer[ray]``: :mod:`.ray_backend`).
+        address: The Ray cluster to run on (``ray`` only); without one, a local Ray instance
+            is started for the jobs and shut down after them.
+
+    Returns:
+        Every job's outcome, by name.
+    """
+    if backend not in BACKENDS:
+        raise UsageError(f"--backend must be {' or '.join(BACKENDS)}, got {backend!r}")
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {workers}")
+    if address is not None and backend != "ray":
+        raise UsageError("--address needs --backend ray")
+    check_jobs(jobs)  # before any engine starts
+    if backend == "ray":
+        from modsoccer.experiments.ray_backend import RayEngine
+
+        engine: Engine = RayEngine(workers, address)
+    else:
+        engine = LocalEngine(workers or 1)
+    return schedule(jobs, engine, progress, on_done)

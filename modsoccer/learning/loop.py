@@ -556,7 +556,7 @@ class LearningLoop:
             self.next_checkpoint,
         ) = (int(v) for v in a["loop/counters"])
         self.saves = int(a[runfolder.SAVES_ARRAY])
-        self._last_greedy = a["loop/last_greedy"] if self.curve else None
+        self._last_greedy = a["loop/last_greedy"] if len(a["loop/curve"]) else None
         self.recent = [bool(v) for v in a["loop/recent"]]
         curve = np.insert(a["loop/curve"], WALL, a["loop/curve_wall"], axis=1)
         self.curve = [list(map(float, row)) for row in curve]

@@ -1,0 +1,115 @@
+"""``modsoccer reproduce`` on a tiny preset: the tables beside the paper's, a rerun that redoes
+nothing, and an experiment killed mid-run (every process of it) that resumes to the outputs of
+one that was not."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from crashtest import assert_same_outputs, kill_group_when, modsoccer
+
+from modsoccer.experiments.report import METHODS, convergence
+
+TINY = """
+name = "tiny"
+seeds = 1
+modules = "train"
+eval_episodes = 2
+eval_seed = 900_000
+[module.shoot]
+steps = 1200
+eval_every = 600
+eval_episodes = 2
+episode_seconds = 10.0
+[module.avoid]
+steps = 1200
+eval_every = 600
+eval_episodes = 2
+episode_seconds = 10.0
+[coordination]
+episode_seconds = 10.0
+eval_every = 400
+eval_episodes = 2
+checkpoint_every = 400
+[method.relearning]
+steps = 1600
+[method.modular]
+steps = 1600
+modular = {steps_episodes = 5, n_clusters = 4}
+"""
+
+
+def reproduce(tmp_path, name: str):
+    preset = tmp_path / "tiny.toml"
+    preset.write_text(TINY)
+    return [
+        "reproduce",
+        "--preset",
+        str(preset),
+        "--out",
+        str(tmp_path / name),
+        "--workers",
+        "2",
+        "--no-progress",
+    ]
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """One uninterrupted tiny experiment, shared by the tests (it costs half a minute)."""
+    tmp_path = tmp_path_factory.mktemp("reproduce")
+    first = modsoccer([*reproduce(tmp_path, "whole"), "--json"])
+    assert first.returncode == 0, first.stderr[-2000:]
+    return tmp_path, json.loads(first.stdout)
+
+
+def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
+    tmp_path, summary = whole
+    args = reproduce(tmp_path, "whole")
+    assert summary["failed"] == []
+    out = tmp_path / "whole"
+    rows = list(csv.DictReader(open(out / "table1.csv")))
+    assert [r["method"] for r in rows] == list(METHODS)
+    assert (
+        rows[0]["paper_success_pct"] == "50.3" and rows[5]["paper_steps_to_collision"] == "3624.8"
+    )
+    table2 = list(csv.DictReader(open(out / "table2.csv")))
+    assert [r["method"] for r in table2] == ["relearning", "modular"]
+    assert float(table2[0]["states_learned"]) == 3509.0
+    assert 0 <= float(table2[1]["states_learned"]) < 3509
+    report = (out / "report.md").read_text()
+    assert "## Table 1" in report and "| modular |" in report and "57.3" in report
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "seed0" in p.parts}
+    again = modsoccer(args)
+    assert again.returncode == 0
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # no run was redone
+
+
+def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whole, tmp_path):
+    killed = tmp_path / "killed"
+    # Killed while both learners are learning: each has checkpointed, neither has finished.
+    status = kill_group_when(
+        reproduce(tmp_path, "killed"),
+        lambda: all(
+            (killed / "seed0" / m / "checkpoint.npz").exists() for m in ("relearning", "modular")
+        ),
+    )
+    assert status < 0, "the experiment finished before it could be killed"
+    assert not (killed / "seed0" / "modular" / "evaluation.json").exists()
+    resumed = modsoccer(reproduce(tmp_path, "killed"))
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert_same_outputs(
+        whole[0] / "whole", killed, skip=("*.png", "*.md", "settings.json", "summary.json")
+    )
+
+
+def test_convergence_is_the_first_point_after_which_the_policy_stays():
+    rows = [
+        {"env_steps": s, "policy_change_pct": c}
+        for s, c in [(0, None), (10, 30.0), (20, 1.0), (30, 3.0), (40, 0.5), (50, 0.0)]
+    ]
+    assert convergence(rows, 2.0)["env_steps"] == 30  # changes after 30 all at most 2 %
+    assert convergence(rows, 5.0)["env_steps"] == 10
+    assert convergence(rows[:4], 2.0) is None  # still changing at the end
