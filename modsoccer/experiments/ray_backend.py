@@ -12,6 +12,7 @@ version as the driver.
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import time
 from collections.abc import Sequence
@@ -35,6 +36,19 @@ def import_ray():
     return ray
 
 
+def _check_reachable(address: str, seconds: float = 5.0) -> None:
+    """Refuse at once an address where nothing listens (``ray.init`` would retry for a minute
+    and more); ``auto`` and addresses without a port are left to Ray.
+    """
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=seconds).close()
+    except OSError as error:
+        raise UsageError(f"cannot reach the Ray cluster at {address}: {error}") from None
+
+
 def start_ray(workers: int | None, address: str | None) -> bool:
     """Connect to the cluster at ``address``, or start a local instance of ``workers`` CPUs;
     ``False`` (and nothing done) if this process is connected already.
@@ -44,6 +58,7 @@ def start_ray(workers: int | None, address: str | None) -> bool:
         return False
     options: dict[str, Any] = {"include_dashboard": False, "configure_logging": False}
     if address is not None:
+        _check_reachable(address)
         try:
             ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as error:
