@@ -4,16 +4,19 @@ The paper (section 4, eq. 10) writes the model with its own signs,
 
     x_t + sum_i a_i x_{t-i} = e_t + sum_j b_j e_{t-j},
 
-and judges an order by the variance of the one-step prediction errors ``e_t`` of the fitted
-model (eq. 12). Order selection (:mod:`modsoccer.hidden.order`) needs that variance for every
-``p, q <= P``; this module computes the grid two ways:
+fits ``a, b`` by the prediction-error method and judges an order by the mean square of the
+fitted model's one-step prediction errors ``e_t`` (eq. 12). Order selection
+(:mod:`modsoccer.hidden.order`) needs that mean square for every ``p, q <= P``, over the same
+points for every order (``t >= P``, so that the first ``P`` errors, which lack a past, count
+for none). This module computes the grid two ways:
 
 - :func:`fast_variances`: Hannan-Rissanen least squares (a long AR fit gives proxies of the
-  innovations, then one linear regression per order), followed by Gauss-Newton steps on the
-  sum of squared prediction errors, which is the prediction-error method itself. numpy and one
-  ``scipy.signal.lfilter`` per filter pass; about 1 ms a series for ``P = 3``.
+  innovations, then one linear regression per order) as the start of Gauss-Newton on the sum
+  of squared prediction errors: the prediction-error method itself, kept stationary and
+  invertible. Compiled with numba; under 1 ms a series of 200 points for ``P = 3``.
 - :func:`statsmodels_variances`: statsmodels' exact Gaussian maximum likelihood (state space,
-  Kalman filter), the reference; 20-100 ms a fit.
+  Kalman filter), the reference, whose one-step prediction errors (``resid``) are averaged
+  alike; 20-200 ms a fit.
 
 Series are expected demeaned (the model has no constant).
 """
@@ -24,7 +27,11 @@ import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.signal import lfilter
+
+from modsoccer.hidden import _arma_kernels
+
+# Gauss-Newton steps per start; most fits stop earlier, when a step gains nothing.
+_REFINE_STEPS = 5
 
 
 def simulate_arma(
@@ -51,8 +58,13 @@ def simulate_arma(
         ``n`` float64 values.
 
     """
+    ar = np.asarray(ar, dtype=np.float64)
+    ma = np.asarray(ma, dtype=np.float64)
     e = rng.standard_normal(n + burn) * sigma
-    x = lfilter(np.r_[1.0, np.asarray(ma, float)], np.r_[1.0, np.asarray(ar, float)], e)
+    # x_t = -sum a_i x_{t-i} + e_t + sum b_j e_{t-j}: the prediction-error recursion with the
+    # roles of the two polynomials swapped.
+    x = np.empty_like(e)
+    _arma_kernels.prediction_errors(e, -ma, -ar, x)
     return x[burn:]
 
 
@@ -66,154 +78,75 @@ def long_ar_order(n: int, max_order: int) -> int:
 
 
 def minimum_length(max_order: int) -> int:
-    """The shortest series worth fitting: 10 points per parameter of the largest model,
-    ``10 (2 P + 1)`` (70 for ``P = 3``); shorter ones are too short to tell an order.
+    """The shortest series worth fitting: 10 points per parameter of the largest model.
+
+    ``10 (2 P + 1)``, 70 for ``P = 3``; shorter ones are too short to tell an order.
     """
     return 10 * (2 * max_order + 1)
 
 
-def _lags(x: np.ndarray, count: int, start: int) -> np.ndarray:
-    """Columns ``x[t-1], ..., x[t-count]`` for rows ``t = start .. len(x) - 1``."""
-    n = x.size
-    return np.column_stack([x[start - k : n - k] for k in range(1, count + 1)])
-
-
-def _prediction_errors(x: np.ndarray, ar: np.ndarray, ma: np.ndarray) -> np.ndarray:
-    """``e_t`` of eq. 10 run forward from zero initial errors: ``e = A(B) / B(B) x``."""
-    return lfilter(np.r_[1.0, ar], np.r_[1.0, ma], x)
-
-
-def _invertible(ma: np.ndarray) -> np.ndarray:
-    """``ma`` with any root of ``1 + b_1 z + ...`` inside the unit circle reflected outside.
-
-    The reflected polynomial has the same autocovariances up to scale, and its inverse filter
-    (the prediction-error filter) is stable.
-    """
-    if ma.size == 0:
-        return ma
-    # Roots of z^q + b_1 z^(q-1) + ... + b_q are the inverses of those of 1 + b_1 z + ...
-    roots = np.roots(np.r_[1.0, ma])
-    outside = np.abs(roots) >= 1.0
-    if not outside.any():
-        return ma
-    roots = np.where(outside, 1.0 / np.conj(roots), roots) * np.where(outside, 0.999, 1.0)
-    return np.real(np.poly(roots))[1:]
-
-
-def _gauss_newton(
-    x: np.ndarray, ar: np.ndarray, ma: np.ndarray, start: int, steps: int
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Refine ``ar, ma`` by Gauss-Newton on the mean squared prediction error over ``start:``.
-
-    Each step linearises ``e_t`` in the parameters: ``de_t/da_i = x_{t-i} / B(B)`` and
-    ``de_t/db_j = -e_{t-j} / B(B)``; a step that does not lower the error is halved, twice,
-    then dropped.
-    """
-    p, q = ar.size, ma.size
-    e = _prediction_errors(x, ar, ma)
-    best = float(np.mean(e[start:] ** 2))
-    for _ in range(steps):
-        denominator = np.r_[1.0, ma]
-        columns = []
-        if p:
-            fx = lfilter([1.0], denominator, x)
-            columns += [np.r_[np.zeros(i), fx[: x.size - i]] for i in range(1, p + 1)]
-        if q:
-            fe = lfilter([1.0], denominator, e)
-            columns += [-np.r_[np.zeros(j), fe[: x.size - j]] for j in range(1, q + 1)]
-        jacobian = np.column_stack(columns)[start:]
-        delta = np.linalg.lstsq(jacobian, -e[start:], rcond=None)[0]
-        for shrink in (1.0, 0.5, 0.25):
-            new_ar = ar + shrink * delta[:p]
-            new_ma = _invertible(ma + shrink * delta[p:])
-            new_e = _prediction_errors(x, new_ar, new_ma)
-            value = float(np.mean(new_e[start:] ** 2))
-            if np.isfinite(value) and value < best:
-                ar, ma, e, best = new_ar, new_ma, new_e, value
-                break
-        else:
-            break
-    return ar, ma, best
-
-
-def fast_variances(x: ArrayLike, max_order: int, *, refine: int = 2) -> tuple[np.ndarray, int]:
-    """Innovation variance of every ARMA(p, q), ``p, q <= max_order``, by Hannan-Rissanen.
+def fast_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int]:
+    """Mean squared prediction error of every ARMA(p, q), ``p, q <= max_order``, fast.
 
     1. A long AR(m) fitted by least squares (:func:`long_ar_order`) gives residuals that
        stand in for the unobserved innovations.
     2. For each order, ``x_t`` is regressed on ``x_{t-1..t-p}`` and those residuals at
        ``t-1..t-q``: the Hannan-Rissanen estimate of ``a, b``.
-    3. ``refine`` Gauss-Newton steps (:func:`_gauss_newton`) then minimise the mean squared
-       prediction error of eq. 12 itself (the prediction-error method).
-
-    Every order is scored on the same points, ``t >= m + max_order``, so that the variances
-    compare.
+    3. Gauss-Newton steps minimise the mean squared prediction error of eq. 12 itself, from
+       that estimate and from the fits of the two nested orders (``p - 1, q`` and
+       ``p, q - 1``) padded with a zero; the best is kept, so that adding a parameter never
+       fits worse.
 
     Args:
         x: The demeaned series, at least :func:`minimum_length` points.
         max_order: ``P``, the largest ``p`` and ``q``.
-        refine: Gauss-Newton steps per order with an MA part (pure AR orders are exact
-            least squares already).
 
     Returns:
         ``(variances, n)``: a ``(P + 1, P + 1)`` array indexed ``[p, q]`` of mean squared
-        prediction errors, and the number of points ``n`` they average over.
+        prediction errors over ``x[P:]``, and ``n = len(x) - P``.
 
     """
-    x = np.asarray(x, dtype=np.float64)
-    m = long_ar_order(x.size, max_order)
-    start = m + max_order
-    target = x[start:]
-    ar_long = np.linalg.lstsq(_lags(x, m, m), x[m:], rcond=None)[0]
-    proxies = np.r_[np.zeros(m), x[m:] - _lags(x, m, m) @ ar_long]
-    x_lags = _lags(x, max_order, start)
-    e_lags = _lags(proxies, max_order, start)
-    variances = np.empty((max_order + 1, max_order + 1))
-    variances[0, 0] = float(np.mean(target**2))
-    for p in range(max_order + 1):
-        for q in range(max_order + 1):
-            if p == q == 0:
-                continue
-            design = np.hstack([x_lags[:, :p], e_lags[:, :q]])
-            beta = np.linalg.lstsq(design, target, rcond=None)[0]
-            ar, ma = -beta[:p], _invertible(beta[p:])
-            if q == 0:
-                variances[p, q] = float(np.mean((target - design @ beta) ** 2))
-                continue
-            ar, ma, variances[p, q] = _gauss_newton(x, ar, ma, start, refine)
-    return variances, int(target.size)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    grid = _arma_kernels.variance_grid(
+        x, int(max_order), long_ar_order(x.size, max_order), _REFINE_STEPS
+    )
+    return grid, int(x.size - max_order)
 
 
 def statsmodels_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int, int]:
-    """Innovation variance of every ARMA(p, q), ``p, q <= max_order``, by exact Gaussian MLE.
+    """Mean squared prediction error of every ARMA(p, q), fitted by exact Gaussian MLE.
 
-    statsmodels' ``ARIMA(order=(p, 0, q), trend="n")`` (state space, Kalman filter); its
-    ``sigma2`` is the estimate of eq. 12's ``sigma_e^2``. Its warnings are kept in (they
-    concern the optimiser, whose ``mle_retvals["converged"]`` is read instead).
+    statsmodels' ``ARIMA(order=(p, 0, q), trend="n")`` (state space, Kalman filter, kept
+    stationary and invertible); its one-step prediction errors ``resid`` are averaged over
+    ``x[P:]`` as :func:`fast_variances` does. A fit whose optimiser reports no convergence
+    (``mle_retvals["converged"]``; about 6 % at ``P = 3``) is refitted with up to 1000
+    iterations. statsmodels' warnings are kept in: the flag is read instead.
 
     Args:
         x: The demeaned series.
         max_order: ``P``.
 
     Returns:
-        ``(variances, n, unconverged)``: the ``(P + 1, P + 1)`` grid, the number of points
-        (the whole series) and how many of the fits did not report convergence.
+        ``(variances, n, unconverged)``: the ``(P + 1, P + 1)`` grid, ``n = len(x) - P``, and
+        how many fits still did not converge after the refit.
 
     """
     from statsmodels.tsa.arima.model import ARIMA  # noqa: PLC0415 - 1 s import, rarely needed
 
     x = np.asarray(x, dtype=np.float64)
     variances = np.empty((max_order + 1, max_order + 1))
+    variances[0, 0] = float(np.mean(x[max_order:] ** 2))
     unconverged = 0
     for p in range(max_order + 1):
         for q in range(max_order + 1):
             if p == q == 0:
-                variances[0, 0] = float(np.mean(x**2))
                 continue
+            model = ARIMA(x, order=(p, 0, q), trend="n")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                result = ARIMA(x, order=(p, 0, q), trend="n").fit()
-            retvals = result.mle_retvals or {}
-            unconverged += not retvals.get("converged", True)
-            variances[p, q] = float(np.asarray(result.params)[-1])
-    return variances, int(x.size), unconverged
+                result = model.fit()
+                if not (result.mle_retvals or {}).get("converged", True):
+                    result = model.fit(method_kwargs={"maxiter": 1000})
+            unconverged += not (result.mle_retvals or {}).get("converged", True)
+            variances[p, q] = float(np.mean(np.asarray(result.resid)[max_order:] ** 2))
+    return variances, int(x.size - max_order), unconverged

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.stats import chi2
+from threadpoolctl import threadpool_limits
 
 from modsoccer.errors import UsageError
 from modsoccer.hidden.arma import fast_variances, minimum_length, statsmodels_variances
@@ -135,8 +136,8 @@ def select_order(
             least 3 to see the orders its Table 3 reports with room above).
         criterion: ``"aic"`` (the paper's eq. 11), ``"bic"`` or ``"lrt"``
             (:func:`choose_order`).
-        estimator: ``"fast"`` (Hannan-Rissanen and Gauss-Newton, ~1 ms) or ``"statsmodels"``
-            (exact MLE, ~1 s for ``P = 3``).
+        estimator: ``"fast"`` (Hannan-Rissanen and Gauss-Newton, about 1 ms for 200 points
+            and ``P = 3``) or ``"statsmodels"`` (exact MLE, about 0.7 s).
         alpha: Level of the ``"lrt"`` test.
 
     Returns:
@@ -155,5 +156,8 @@ def select_order(
     if estimator == "fast":
         variances, n = fast_variances(x, max_order)
     else:
-        variances, n, _ = statsmodels_variances(x, max_order)
+        # OpenBLAS threads only contend over matrices this small: one thread ran statsmodels'
+        # 15 fits of a series 60x faster on a busy 2-core machine (0.7 s against 40 s).
+        with threadpool_limits(1, user_api="blas"):
+            variances, n, _ = statsmodels_variances(x, max_order)
     return choose_order(variances, n, criterion, alpha)
