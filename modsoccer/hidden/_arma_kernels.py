@@ -174,10 +174,11 @@ def refine(x, ar, ma, start, steps):  # pragma: no cover - compiled
 def variance_grid(x, max_order, long_order, steps):  # pragma: no cover - compiled
     """Mean squared prediction error of every ARMA(p, q), ``p, q <= max_order``.
 
-    Hannan-Rissanen starts (a long AR(``long_order``) gives innovation proxies, then one
-    regression per order over ``t >= long_order + max_order``), refined by :func:`refine`
-    from that start and from the two nested orders' fits padded with a zero, keeping the
-    best. Every order is scored over ``x[max_order:]``.
+    Each order starts from the best of three: its Hannan-Rissanen estimate (a long
+    AR(``long_order``) gives innovation proxies, then one regression over
+    ``t >= long_order + max_order``) and the fits of the two nested orders padded with a zero
+    (so that a parameter more never fits worse); :func:`refine` goes on from there. Every
+    order is scored over ``x[max_order:]``.
 
     Returns:
         ``(max_order + 1, max_order + 1)`` float64 indexed ``[p, q]``.
@@ -215,6 +216,7 @@ def variance_grid(x, max_order, long_order, steps):  # pragma: no cover - compil
             cross[u] += column[u] * x[t]
             for v in range(width):
                 full[u, v] += column[u] * column[v]
+    errors = np.empty(n)
     grid = np.empty((big_p + 1, big_p + 1))
     grid[0, 0] = _mean_square(x, big_p)
     fits_ar = np.zeros((big_p + 1, big_p + 1, big_p))
@@ -235,9 +237,10 @@ def variance_grid(x, max_order, long_order, steps):  # pragma: no cover - compil
                 for v in range(p + q):
                     sub[u, v] = full[index[u], index[v]]
             beta = _solve(sub, sub_rhs)
-            ar, ma, value = refine(
-                x, _shrunk_to_stable(-beta[:p]), _shrunk_to_stable(beta[p:]), big_p, steps
-            )
+            ar = _shrunk_to_stable(-beta[:p])
+            ma = _shrunk_to_stable(beta[p:])
+            prediction_errors(x, ar, ma, errors)
+            value = _mean_square(errors, big_p)
             for nested in range(2):
                 if nested == 0 and p == 0 or nested == 1 and q == 0:
                     continue
@@ -246,9 +249,11 @@ def variance_grid(x, max_order, long_order, steps):  # pragma: no cover - compil
                 lower_p, lower_q = (p - 1, q) if nested == 0 else (p, q - 1)
                 start_ar[:lower_p] = fits_ar[lower_p, lower_q, :lower_p]
                 start_ma[:lower_q] = fits_ma[lower_p, lower_q, :lower_q]
-                other_ar, other_ma, other = refine(x, start_ar, start_ma, big_p, steps)
+                prediction_errors(x, start_ar, start_ma, errors)
+                other = _mean_square(errors, big_p)
                 if other < value:
-                    ar, ma, value = other_ar, other_ma, other
+                    ar, ma, value = start_ar, start_ma, other
+            ar, ma, value = refine(x, ar, ma, big_p, steps)
             fits_ar[p, q, :p] = ar
             fits_ma[p, q, :q] = ma
             grid[p, q] = value

@@ -13,7 +13,8 @@ for none). This module computes the grid two ways:
 - :func:`fast_variances`: Hannan-Rissanen least squares (a long AR fit gives proxies of the
   innovations, then one linear regression per order) as the start of Gauss-Newton on the sum
   of squared prediction errors: the prediction-error method itself, kept stationary and
-  invertible. Compiled with numba; under 1 ms a series of 200 points for ``P = 3``.
+  invertible. Compiled with numba: about 0.5 ms of CPU a series of 200 points at
+  ``P = 3``.
 - :func:`statsmodels_variances`: statsmodels' exact Gaussian maximum likelihood (state space,
   Kalman filter), the reference, whose one-step prediction errors (``resid``) are averaged
   alike; 20-200 ms a fit.
@@ -92,9 +93,9 @@ def fast_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int]:
        stand in for the unobserved innovations.
     2. For each order, ``x_t`` is regressed on ``x_{t-1..t-p}`` and those residuals at
        ``t-1..t-q``: the Hannan-Rissanen estimate of ``a, b``.
-    3. Gauss-Newton steps minimise the mean squared prediction error of eq. 12 itself, from
-       that estimate and from the fits of the two nested orders (``p - 1, q`` and
-       ``p, q - 1``) padded with a zero; the best is kept, so that adding a parameter never
+    3. Gauss-Newton steps minimise the mean squared prediction error of eq. 12 itself,
+       starting from the best of that estimate and the fits of the two nested orders
+       (``p - 1, q`` and ``p, q - 1``) padded with a zero, so that a parameter more never
        fits worse.
 
     Args:

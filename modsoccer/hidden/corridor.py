@@ -179,8 +179,11 @@ class CorridorLearning:
     """Exploration rate in states made by a split (high, section 2.2(c))."""
     history: int = 300
     """Values of each ``Q(s, a)`` the table keeps for the detector."""
-    detect_every: int = 1000
+    detect_every: int = 3000
     """Episodes between detections; 0: never detect."""
+    settle: int = 1500
+    """Episodes at the start of each interval between detections whose values the detection
+    ignores: after a split (or the start) values move to new levels, a trend, not memory."""
     split: bool = True
     """Split the states found hidden (else only record them)."""
     detection: DetectionSettings = field(default_factory=DetectionSettings)
@@ -197,6 +200,8 @@ class CorridorRun:
     """The mapper from histories to the table's rows."""
     found: list[tuple[int, HiddenState]] = field(default_factory=list)
     """Each detection's finds, with the number of episodes done when it ran."""
+    windows: list[tuple[int, int]] = field(default_factory=list)
+    """Each detection's episode count and the update count after which it examined values."""
 
 
 def learn_corridor(
@@ -210,7 +215,8 @@ def learn_corridor(
 
     This is the loop the soccer learners follow: reset the mapper at each episode's start,
     map each decision through it, explore more in sub-states, and between episodes detect
-    hidden states among the live rows, over the values recorded since the last split.
+    hidden states among the live rows, over the values recorded once the last interval
+    has settled (``settle``), then split them.
 
     Args:
         env: The corridor.
@@ -225,7 +231,11 @@ def learn_corridor(
     q = QTable(env.n_states, env.n_actions, history=settings.history)
     mapper = SuffixTreeMapper(env.n_states, env.n_actions, max_depth=max_depth)
     run = CorridorRun(q, mapper)
-    last_split = 0
+    if settings.detect_every and not 0 <= settings.settle < settings.detect_every:
+        raise UsageError(
+            f"settle must be in [0, detect_every {settings.detect_every}), got {settings.settle}"
+        )
+    since = 0
     for episode in range(1, settings.episodes + 1):
         mapper.reset()
         row = mapper.observe(env.reset(), None)
@@ -241,13 +251,17 @@ def learn_corridor(
             )
             q.update(row, action, reward, 0.0 if done else settings.gamma, row_next, alpha)
             row = row_next
-        if settings.detect_every and episode % settings.detect_every == 0:
-            found = detect_hidden(q, settings.detection, mapper.live_states(), since=last_split)
+        if not settings.detect_every:
+            continue
+        if episode % settings.detect_every == settings.settle:
+            since = q.updates
+        if episode % settings.detect_every == 0:
+            found = detect_hidden(q, settings.detection, mapper.live_states(), since=since)
+            run.windows.append((episode, since))
             run.found += [(episode, hidden) for hidden in found]
-            if settings.split and found:
+            if settings.split:
                 for hidden in found:
                     mapper.split(hidden.state, q)
-                last_split = q.updates
     return run
 
 

@@ -1,0 +1,218 @@
+"""Measure ARMA order selection: fast against statsmodels, white-noise false positives, speed.
+
+Phase 1, agreement: synthetic series of known order (white noise, AR(1), AR(2), MA(1),
+ARMA(1,1), ARMA(2,1); 200 points), every ``ARMA(p, q)`` with ``p, q <= P`` fitted by both
+estimators; for each criterion, how often they pick the same order and how often each picks
+the true one.
+
+Phase 2, false positives: on white-noise series (fast estimator), how often each criterion
+gives an order ``p + q >= k`` for ``k = 1, 2, 3``, the thresholds a detector may use.
+
+Phase 3, speed: a Q table the size of a composite-state run (3,500 states x 7 actions, 300
+values kept a pair, most pairs updated far fewer times), every series examined by
+``fit_orders``; statsmodels timed on a sample and extrapolated.
+
+Times are CPU seconds of this process (``time.process_time``), one core, so that other
+work on the machine does not inflate them.
+
+    .venv/bin/python scripts/hidden_order.py --series 50 --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from modsoccer.hidden import DetectionSettings, fit_orders, simulate_arma
+from modsoccer.hidden.arma import fast_variances, statsmodels_variances
+from modsoccer.hidden.detection import prepare_series
+from modsoccer.hidden.order import CRITERIA, choose_order
+from modsoccer.learning.qtable import QTable
+
+PROCESSES = {
+    "white": ([], []),
+    "ar1": ([-0.6], []),
+    "ar2": ([-0.75, 0.5], []),
+    "ma1": ([], [0.6]),
+    "arma11": ([-0.6], [0.4]),
+    "arma21": ([-0.75, 0.5], [0.4]),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Command-line settings."""
+
+    series: int = 50
+    """Series per process in phase 1 (statsmodels costs about 0.7 s a series)."""
+    white: int = 2000
+    """White-noise series in phase 2."""
+    length: int = 200
+    """Points a series."""
+    max_order: int = 3
+    """``P``."""
+    seed: int = 2024
+    """Seed of every draw."""
+    speed: bool = True
+    """Run phase 3."""
+    json: bool = False
+    """Print one JSON object."""
+
+
+def parse() -> Args:
+    """The settings from the command line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f in dataclasses.fields(Args):
+        flag = f"--{f.name.replace('_', '-')}"
+        if f.type == "bool":
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=f.default)
+        else:
+            parser.add_argument(flag, type={"int": int}[f.type], default=f.default)
+    return Args(**vars(parser.parse_args()))
+
+
+def hit_rate(picked: list, truth: list) -> float:
+    """The fraction of series whose picked order is the true one."""
+    return round(float(np.mean([a == t for a, t in zip(picked, truth, strict=True)])), 3)
+
+
+def agreement(args: Args, rng: np.random.Generator) -> dict:
+    """Phase 1."""
+    picks = {c: {"fast": [], "statsmodels": []} for c in CRITERIA}
+    truth, names = [], []
+    seconds = {"fast": 0.0, "statsmodels": 0.0}
+    unconverged = 0
+    for name, (ar, ma) in PROCESSES.items():
+        for _ in range(args.series):
+            x = simulate_arma(ar, ma, args.length, rng)
+            x = x - x.mean()
+            start = time.process_time()
+            fast, n_fast = fast_variances(x, args.max_order)
+            seconds["fast"] += time.process_time() - start
+            start = time.process_time()
+            with threadpool_limits(1, user_api="blas"):
+                reference, n_ref, bad = statsmodels_variances(x, args.max_order)
+            seconds["statsmodels"] += time.process_time() - start
+            unconverged += bad
+            for criterion in CRITERIA:
+                picks[criterion]["fast"].append(choose_order(fast, n_fast, criterion))
+                picks[criterion]["statsmodels"].append(choose_order(reference, n_ref, criterion))
+            truth.append((len(ar), len(ma)))
+            names.append(name)
+    names = np.asarray(names)
+    out = {}
+    for criterion, by in picks.items():
+        same = np.array([a == b for a, b in zip(by["fast"], by["statsmodels"], strict=True)])
+        out[criterion] = {
+            "agreement": round(float(same.mean()), 3),
+            "agreement_by_process": {
+                p: round(float(same[names == p].mean()), 2) for p in PROCESSES
+            },
+            "true_order_fast": hit_rate(by["fast"], truth),
+            "true_order_statsmodels": hit_rate(by["statsmodels"], truth),
+        }
+    fits = len(truth) * ((args.max_order + 1) ** 2 - 1)
+    return {
+        "series": len(truth),
+        "criteria": out,
+        "ms_per_series": {k: round(1e3 * v / len(truth), 2) for k, v in seconds.items()},
+        "statsmodels_unconverged_after_refit": f"{unconverged} of {fits} fits",
+    }
+
+
+def white_noise(args: Args, rng: np.random.Generator) -> dict:
+    """Phase 2."""
+    orders = {c: [] for c in CRITERIA}
+    for _ in range(args.white):
+        x = rng.standard_normal(args.length)
+        grid, n = fast_variances(x - x.mean(), args.max_order)
+        for criterion in CRITERIA:
+            p, q = choose_order(grid, n, criterion, alpha=DetectionSettings().alpha)
+            orders[criterion].append(p + q)
+    return {
+        "series": args.white,
+        "rate_order_at_least": {
+            c: {k: round(float(np.mean(np.asarray(v) >= k)), 4) for k in (1, 2, 3)}
+            for c, v in orders.items()
+        },
+    }
+
+
+def run_sized_table(rng: np.random.Generator, capacity: int = 300) -> QTable:
+    """A 3,500 x 7 table whose pairs were updated a heavy-tailed number of times.
+
+    Visits per pair are lognormal (median 30): about a quarter of the pairs keep 100 values
+    or more, a tenth the full 300. Values follow noisy Q-learning updates, so series are
+    neither constant nor trivially short.
+    """
+    q = QTable(3500, 7, history=capacity)
+    visits = np.minimum(rng.lognormal(np.log(30.0), 1.5, size=3500 * 7).astype(int), 2000)
+    order = np.repeat(np.arange(3500 * 7), visits)
+    rng.shuffle(order)
+    rewards = rng.normal(0.0, 0.1, size=order.size)
+    nexts = rng.integers(3500, size=order.size)
+    for pair, reward, s_next in zip(order.tolist(), rewards.tolist(), nexts.tolist(), strict=True):
+        s, a = divmod(pair, 7)
+        q.update(s, a, reward, 0.9, s_next, 0.05)
+    return q
+
+
+def speed(args: Args, rng: np.random.Generator) -> dict:
+    """Phase 3."""
+    start = time.process_time()
+    q = run_sized_table(rng)
+    filled = time.process_time() - start
+    settings = DetectionSettings()
+    lengths = np.array([q.history(s, a)[1].size for s in range(q.n_states) for a in range(7)])
+    start = time.process_time()
+    orders = fit_orders(q, settings)
+    fast_seconds = time.process_time() - start
+    examined = int((orders[..., 0] >= 0).sum())
+    # statsmodels on a sample of the examined series, extrapolated.
+    pairs = np.argwhere(orders[..., 0] >= 0)[:: max(1, examined // 10)][:10]
+    start = time.process_time()
+    with threadpool_limits(1, user_api="blas"):
+        for s, a in pairs:
+            values = q.history(int(s), int(a))[1]
+            x = prepare_series(values[settings.skip_visits :], settings.prepare)
+            statsmodels_variances(x - x.mean(), settings.max_order)
+    per_series = (time.process_time() - start) / len(pairs)
+    # The worst case: every pair of the table with a full 300-value series.
+    series = [rng.standard_normal(300) for _ in range(1000)]
+    start = time.process_time()
+    for x in series:
+        fast_variances(x - x.mean(), settings.max_order)
+    full_seconds = (time.process_time() - start) / len(series) * lengths.size
+    return {
+        "pairs": int(lengths.size),
+        "pairs_with_100_values_or_more": int((lengths >= 100).sum()),
+        "pairs_examined": examined,
+        "fill_seconds": round(filled, 1),
+        "fast_seconds": round(fast_seconds, 1),
+        "fast_seconds_if_every_pair_had_300_values": round(full_seconds, 1),
+        "statsmodels_seconds_per_series": round(per_series, 2),
+        "statsmodels_seconds_extrapolated": round(per_series * examined),
+    }
+
+
+def main() -> None:
+    """Run the phases and print them."""
+    args = parse()
+    rng = np.random.default_rng(args.seed)
+    report = {"args": dataclasses.asdict(args)}
+    if args.series:
+        report["agreement"] = agreement(args, rng)
+    if args.white:
+        report["white_noise"] = white_noise(args, rng)
+    if args.speed:
+        report["speed"] = speed(args, rng)
+    print(json.dumps(report, indent=None if args.json else 1))
+
+
+if __name__ == "__main__":
+    main()
