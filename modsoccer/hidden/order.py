@@ -20,7 +20,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.stats import chi2
-from threadpoolctl import threadpool_limits
 
 from modsoccer.errors import UsageError
 from modsoccer.hidden.arma import fast_variances, minimum_length, statsmodels_variances
@@ -156,8 +155,5 @@ def select_order(
     if estimator == "fast":
         variances, n = fast_variances(x, max_order)
     else:
-        # OpenBLAS threads only contend over matrices this small: one thread ran statsmodels'
-        # 15 fits of a series 60x faster on a busy 2-core machine (0.7 s against 40 s).
-        with threadpool_limits(1, user_api="blas"):
-            variances, n, _ = statsmodels_variances(x, max_order)
+        variances, n, _ = statsmodels_variances(x, max_order)
     return choose_order(variances, n, criterion, alpha)
