@@ -125,7 +125,7 @@ def test_video_command_writes_h264_yuv420p_at_1280_by_720(tmp_path, capsys):
         (["--policy", "chase", "--out", "x.avi"], "must end in .mp4"),
         (["--policy", "chase", "--seconds", "-1", "--out", "x.mp4"], "--seconds"),
         (["--policy", "chase", "--out", "nowhere/x.mp4"], "does not exist"),
-        (["--run", ".", "--method", "summation", "--out", "x.mp4"], "unknown --method"),
+        (["--run", ".", "--method", "dribble", "--out", "x.mp4"], "unknown --method"),
     ],
 )
 def test_video_refuses_bad_input_in_one_line(args, message, tmp_path, capsys, monkeypatch):
