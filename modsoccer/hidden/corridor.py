@@ -44,8 +44,9 @@ class AliasedCorridor:
         ``-penalty`` for an action that is not the cell's door, plus 1 on reaching the goal.
 
     Episode End:
-        On reaching the goal, or after ``max_steps`` actions. With probability ``slip`` an
-        action fails: the agent is pushed back one cell (it stays in cell 0), at no cost.
+        On reaching the goal (after ``length`` actions), or after ``max_steps`` actions. With
+        probability ``slip`` the agent slips and goes the other way than it chose, paying the
+        penalty if that is the wrong way.
 
     Starting State:
         Cell 0, or a given cell (:meth:`reset`).
@@ -72,7 +73,7 @@ class AliasedCorridor:
             aliased: The two cells that look alike, ascending, not adjacent, an odd number of
                 cells apart (so that their doors differ).
             penalty: The cost of the wrong way on, positive.
-            slip: Probability that an action fails and pushes the agent back, in ``[0, 1)``.
+            slip: Probability that the agent goes the other way than chosen, in ``[0, 1)``.
             max_steps: Actions before an episode is cut off.
 
         """
@@ -148,8 +149,7 @@ class AliasedCorridor:
         self.steps += 1
         cut = self.steps >= self.max_steps
         if self.slip and self._rng.random() < self.slip:
-            self.cell = max(self.cell - 1, 0)
-            return self._state_of_cell[self.cell], 0.0, cut
+            action = 1 - action
         reward = 0.0 if action == self.door(self.cell) else -self.penalty
         if self.cell == self.length - 1:
             self.reached_goal = True

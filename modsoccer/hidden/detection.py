@@ -30,8 +30,9 @@ class DetectionSettings:
 
     max_order: int = 3
     """``P``: every ``ARMA(p, q)`` with ``p, q <= P`` is fitted."""
-    criterion: str = "bic"
-    """``"aic"`` (the paper's eq. 11), ``"bic"`` or ``"lrt"``: see :mod:`~.order`."""
+    criterion: str = "lrt"
+    """``"lrt"``, ``"bic"`` or ``"aic"`` (the paper's eq. 11): see :mod:`~.order`. The test
+    flags no healthy state of the aliased corridor where BIC flags 4 % and AIC over 30 %."""
     estimator: str = "fast"
     """``"fast"`` (Hannan-Rissanen) or ``"statsmodels"`` (exact MLE, ~1000x slower)."""
     min_order: int = 1
