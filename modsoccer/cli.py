@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "modsoccer.training",
     "modsoccer.evaluation",
     "modsoccer.experiments.reproduce",
+    "modsoccer.experiments.sweep",
     "modsoccer.bench",
     "modsoccer.recording",
     "modsoccer.videos",
