@@ -45,6 +45,9 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
         trace: When given, ``(state, primitives so far)`` is appended at every decision.
     """
     s = macro.reset()
+    begin = getattr(policy, "begin_episode", None)  # a policy with memory of the episode
+    if begin is not None:
+        begin()
     primitives = collisions = 0
     first = None
     ret = 0.0
@@ -132,7 +135,7 @@ def evaluate_run(
 ) -> dict:
     """Greedy evaluation of a training run's Q table on its module's task."""
     from modsoccer.errors import UsageError
-    from modsoccer.learning.greedy import greedy_policy
+    from modsoccer.hidden.refine import table_policy
     from modsoccer.learning.runfolder import load_run
     from modsoccer.modules import MODULES, module_env
 
@@ -150,7 +153,7 @@ def evaluate_run(
         settings["episode_seconds"],
         MacroSettings(**settings["macro"]),
     )
-    metrics = evaluate_policy(macro, greedy_policy(run.q), episodes)
+    metrics = evaluate_policy(macro, table_policy(run.q, context=run.context), episodes)
     return {
         "module": settings["module"],
         "run": str(run_dir),

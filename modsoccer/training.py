@@ -16,8 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from modsoccer.errors import UsageError
+from modsoccer.hidden.refine import (
+    HiddenStates,
+    HiddenStateSettings,
+    hidden_settings_from_dict,
+    table_policy,
+)
 from modsoccer.learning import runfolder
-from modsoccer.learning.greedy import greedy_policy
 from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
 from modsoccer.macro import MacroSettings
@@ -57,6 +62,7 @@ class TrainSettings(LoopSettings):
         episode_seconds: Episode time limit, seconds; ``None``: the module's own.
         lem: The easy-missions curriculum.
         macro: When a macro-action ends.
+        hidden: Hidden-state detection and splitting (off by default).
 
     Why the defaults are what they are (a decaying learning rate, exploration down to 0, the
     set-aside of stalled actions, the avoider's final selection): ``docs/decisions.md``.
@@ -67,6 +73,7 @@ class TrainSettings(LoopSettings):
     episode_seconds: float | None = None
     lem: LemSettings = field(default_factory=LemSettings)
     macro: MacroSettings = field(default_factory=MacroSettings)
+    hidden: HiddenStateSettings = field(default_factory=HiddenStateSettings)
 
     @classmethod
     def from_dict(cls, raw: dict) -> TrainSettings:
@@ -76,6 +83,8 @@ class TrainSettings(LoopSettings):
             **{k: tuple(map(tuple, v)) if k == "stages" else v for k, v in raw["lem"].items()}
         )
         raw["macro"] = MacroSettings(**raw["macro"])
+        if "hidden" in raw:  # runs made before hidden states existed have none
+            raw["hidden"] = hidden_settings_from_dict(raw["hidden"])
         return cls(**raw)
 
 
@@ -125,7 +134,13 @@ class ModuleLearner(Learner):
         self.scores_collisions = self.module.success_event is None
         self.episode_seconds = settings.episode_seconds or self.module.episode_seconds
         self.macro = self._env(seeds.env)
-        self.q = QTable(self.macro.space.n, self.macro.env.action_spec().num_values)
+        n, n_actions = self.macro.space.n, self.macro.env.action_spec().num_values
+        h = settings.hidden
+        self.q = QTable(n, n_actions, history=h.history if h.enabled else 0)
+        if h.enabled:
+            from modsoccer.actions import ACTIONS
+
+            self.hidden = HiddenStates(h, n, n_actions, self.macro.space.describe, ACTIONS)
         self._eval_env = None
         self.lem_stage = 0 if self._lem_on else len(settings.lem.stages)
         self.window: list[bool] = []
@@ -180,7 +195,9 @@ class ModuleLearner(Learner):
         return {"module": self.settings.module, "lem_stage": self.lem_stage}
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, q: QTable, episodes: int, seed: int) -> dict:
+    def evaluate(
+        self, q: QTable, episodes: int, seed: int, context: dict[str, np.ndarray] | None = None
+    ) -> dict:
         """Greedy evaluation of ``q`` on the module's task from its own (full-difficulty)
         start; the environment is re-seeded each time, so every call with one seed sees the
         same episodes.
@@ -190,7 +207,7 @@ class ModuleLearner(Learner):
         if self._eval_env is None:
             self._eval_env = self._env(seed)
         self._eval_env.env.random_state.seed(seed)
-        return evaluate_policy(self._eval_env, greedy_policy(q), episodes)
+        return evaluate_policy(self._eval_env, table_policy(q, self.hidden, context), episodes)
 
     def score(self, metrics: dict) -> float:
         """Success of shooting, or steps per collision for the avoider."""
@@ -265,6 +282,12 @@ def add_parser(subparsers) -> None:
         "--set macro.max_primitives=20; the names are TrainSettings' fields",
     )
     p.add_argument(
+        "--hidden-states",
+        action="store_true",
+        help="detect hidden states from the Q-value series (ARMA/AIC) and split them into "
+        "(s_prev, a_prev, s) tuples while learning (same as --set hidden.enabled=true)",
+    )
+    p.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in --out from its checkpoint, or start it if it has none yet "
@@ -280,6 +303,8 @@ def run(args) -> int:
     options = {"perception": args.perception}
     if args.steps is not None:
         options["steps"] = args.steps
+    if args.hidden_states:
+        options["hidden"] = HiddenStateSettings(enabled=True)
     from modsoccer.config import override, parse_assignments
 
     settings = override(settings_for(args.module, **options), parse_assignments(args.set))

@@ -199,6 +199,22 @@ class HiddenStates:
             i += 1 + n
 
 
+def table_policy(
+    q: QTable, hidden: HiddenStates | None = None, context: dict[str, np.ndarray] | None = None
+):
+    """The greedy policy of ``q``: over the observed states, or through the mapper of a split
+    table (``context``'s, saved with the table as ``mapper/...`` arrays, else ``hidden``'s as
+    it is now).
+    """
+    from modsoccer.learning.greedy import greedy_policy
+
+    if context and "mapper/shape" in context:
+        return MappedGreedyPolicy(q, SuffixTreeMapper.from_arrays(context, "mapper"))
+    if hidden is not None:
+        return hidden.policy(q)
+    return greedy_policy(q)
+
+
 class MappedGreedyPolicy:
     """A greedy policy over a split table: each decision's row is found through the mapper
     (reset at every episode start: :meth:`begin_episode`).

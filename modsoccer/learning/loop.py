@@ -173,11 +173,34 @@ class Learner(ABC):
     def spec(self) -> dict:
         """A JSON description of the table's state space; a checkpoint of another is refused."""
 
+    hidden: object | None = None
+    """Hidden-state splitting (:class:`modsoccer.hidden.refine.HiddenStates`), or ``None``:
+    then the table's rows are the observed states."""
+
     @abstractmethod
-    def evaluate(self, q: QTable, episodes: int, seed: int) -> dict:
+    def evaluate(
+        self, q: QTable, episodes: int, seed: int, context: dict[str, np.ndarray] | None = None
+    ) -> dict:
         """Greedy evaluation of ``q`` on the learner's task: :func:`evaluation.summarise`'s
-        metrics, on ``episodes`` episodes of ``seed``.
+        metrics, on ``episodes`` episodes of ``seed``. ``context`` is :meth:`snapshot`'s, taken
+        with ``q`` (``None``: the learner as it is now).
         """
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """What evaluating a copy of the table later needs besides the table (the mapper of
+        a split table), as named arrays.
+        """
+        return {} if self.hidden is None else self.hidden.mapper.to_arrays("mapper")
+
+    def at_boundary(self, q: QTable, steps: int) -> None:
+        """Between episodes, after a curve point and before a checkpoint: detect and split
+        hidden states when due.
+        """
+        if self.hidden is not None:
+            self.grew(self.hidden.at_boundary(q, steps))
+
+    def grew(self, splits: list[dict]) -> None:  # noqa: B027 - a hook, no-op by default
+        """Rows were added by ``splits`` (each with ``row`` and ``new_rows``)."""
 
     @abstractmethod
     def score(self, metrics: dict) -> float:
@@ -218,6 +241,7 @@ class _Table:
     steps: int
     values: np.ndarray
     visits: np.ndarray
+    context: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 class LearningLoop:
@@ -274,24 +298,31 @@ class LearningLoop:
         macro, gamma, mode = learner.macro, learner.gamma, settings.discount_mode
         alpha0, alpha_min, alpha_visits = settings.alpha, settings.alpha_min, settings.alpha_visits
         unchanged = UnchangedActions(q.n_actions)
+        hidden = learner.hidden  # rows through its suffix tree, or the observed states
         s = macro.reset()
+        if hidden is not None:
+            s = hidden.start(s)
         success = False
         while True:
             crash_point("decision")
             row = q.values[s]
             if settings.retry_unchanged:
                 row = unchanged.mask(row)
-            a = epsilon_greedy(row, learner.epsilon(s, self.schedule(self.steps)), rng)
+            epsilon = learner.epsilon(s, self.schedule(self.steps))
+            if hidden is not None:
+                epsilon = hidden.epsilon(s, epsilon, q)
+            a = epsilon_greedy(row, epsilon, rng)
             step = macro.step(a)
-            unchanged.observe(s, a, step.state)
+            s_next = step.state if hidden is None else hidden.observe(step.state, a)
+            unchanged.observe(s, a, s_next)
             if learner.learns(s):
                 terminal = step.last and step.discount == 0.0
                 discount = discount_for(step.k, gamma, mode, terminal)
                 alpha = max(alpha_min, alpha0 / (1.0 + q.visits[s, a] / alpha_visits))
-                q.update(s, a, step.reward, discount, step.state, alpha)
+                q.update(s, a, step.reward, discount, s_next, alpha)
                 self.updates += 1
             self.steps += step.k
-            s = step.state
+            s = s_next
             success |= step.scored
             if step.last:
                 break
@@ -348,6 +379,7 @@ class LearningLoop:
             self.wall = time.perf_counter() - start
             self._curve_point()
             self.next_eval = (self.steps // s.eval_every + 1) * s.eval_every
+        self.learner.at_boundary(self.q, self.steps)
         if self.steps >= self.next_checkpoint:
             self.next_checkpoint = (self.steps // s.checkpoint_every + 1) * s.checkpoint_every
             self.wall = time.perf_counter() - start
@@ -396,7 +428,9 @@ class LearningLoop:
         return 100.0 * float(weights[greedy[:n] != last[:n]].sum() / weights.sum())
 
     def _snapshot(self, score: float) -> _Table:
-        return _Table(score, self.steps, self.q.values.copy(), self.q.visits.copy())
+        return _Table(
+            score, self.steps, self.q.values.copy(), self.q.visits.copy(), self.learner.snapshot()
+        )
 
     def _select(self) -> None:
         """Evaluate the candidates again on the selection's own seeds; the best is best.npz.
@@ -405,7 +439,9 @@ class LearningLoop:
         for candidate in self.candidates[len(self.selection) :]:
             begin = time.perf_counter()
             q = QTable.from_values(candidate.values, visits=candidate.visits)
-            metrics = self.learner.evaluate(q, self.settings.select_episodes, self.seeds.select)
+            metrics = self.learner.evaluate(
+                q, self.settings.select_episodes, self.seeds.select, candidate.context
+            )
             self.selection.append(
                 {
                     "steps": candidate.steps,
@@ -419,7 +455,9 @@ class LearningLoop:
         i = int(np.argmax([r["score"] for r in self.selection]))
         self.selection[i]["selected"] = True
         chosen = self.candidates[i]
-        self.best = _Table(self.selection[i]["score"], chosen.steps, chosen.values, chosen.visits)
+        self.best = _Table(
+            self.selection[i]["score"], chosen.steps, chosen.values, chosen.visits, chosen.context
+        )
         self.phase = DONE
 
     def curve_row(self, i: int) -> dict:
@@ -439,6 +477,8 @@ class LearningLoop:
         curve = np.array(self.curve, float).reshape(-1, len(runfolder.CURVE_COLUMNS))
         arrays = dict(self.q.to_arrays())
         arrays |= {f"learner/{k}": v for k, v in self.learner.state_arrays().items()}
+        if self.learner.hidden is not None:
+            arrays |= self.learner.hidden.to_arrays()
         arrays |= {
             "env_rng/key": np.asarray(env_state[1]),
             "env_rng/misc": np.array([env_state[2], env_state[3]], np.int64),
@@ -483,7 +523,7 @@ class LearningLoop:
             best = QTable.from_values(self.best.values, visits=self.best.visits)
             save_checkpoint(
                 self.out / runfolder.BEST,
-                best.to_arrays(),
+                {**best.to_arrays(), **self.best.context},
                 spec=meta["spec"],
                 settings=meta["settings"],
                 seed=self.seed,
@@ -517,6 +557,11 @@ class LearningLoop:
             "best_steps": self.best.steps if self.best else None,
             "selection": self.selection,
             "selection_seconds": self.selection_seconds,
+            **(
+                {"hidden_states": self.learner.hidden.found, "rows": self.q.n_states}
+                if self.learner.hidden is not None
+                else {}
+            ),
             **self.learner.record(),
         }
 
@@ -533,6 +578,8 @@ class LearningLoop:
                 f"checkpoint {path} was written by an older modsoccer: start a new run"
             )
         self.q = self.learner.q = QTable.from_arrays(a)
+        if self.learner.hidden is not None:
+            self.learner.hidden.restore(a)
         self.learner.restore_state(
             {k.removeprefix("learner/"): v for k, v in a.items() if k.startswith("learner/")}
         )
@@ -587,6 +634,7 @@ def _tables(prefix: str, tables: list[_Table]) -> dict[str, np.ndarray]:
             f"{prefix}/{i}/values": t.values,
             f"{prefix}/{i}/visits": t.visits,
             f"{prefix}/{i}/meta": np.array([t.score, t.steps], float),
+            **{f"{prefix}/{i}/context/{k}": v for k, v in t.context.items()},
         }
     return out
 
@@ -595,12 +643,14 @@ def _untables(arrays: dict[str, np.ndarray], prefix: str) -> list[_Table]:
     tables = []
     for i in range(int(arrays[f"{prefix}/count"])):
         score, steps = arrays[f"{prefix}/{i}/meta"]
+        context = f"{prefix}/{i}/context/"
         tables.append(
             _Table(
                 float(score),
                 int(steps),
                 arrays[f"{prefix}/{i}/values"],
                 arrays[f"{prefix}/{i}/visits"],
+                {k.removeprefix(context): v for k, v in arrays.items() if k.startswith(context)},
             )
         )
     return tables

@@ -151,6 +151,9 @@ class Run:
     q: QTable
     record: dict
     folder: Path
+    context: dict[str, np.ndarray]
+    """What acting on ``q`` needs besides it: the mapper of a split table (``mapper/...``
+    arrays), or nothing."""
 
 
 def load_run(run_dir: str | Path, which: str = "last") -> Run:
@@ -178,7 +181,14 @@ def load_run(run_dir: str | Path, which: str = "last") -> Run:
             raise UsageError(f"{run_dir} holds no {BEST}")
         checkpoint = load_checkpoint(run_dir / BEST, expect={"seed": record["seed"]})
     q = QTable.from_arrays(checkpoint.arrays)
-    return Run(record["settings"], q, {**record, "q_steps": checkpoint.steps}, run_dir)
+    # best.npz keeps its mapper as mapper/...; the checkpoint as the learner's hidden/mapper/...
+    prefix = "mapper/" if which == "best" else "hidden/mapper/"
+    context = {
+        "mapper/" + k.removeprefix(prefix): v
+        for k, v in checkpoint.arrays.items()
+        if k.startswith(prefix)
+    }
+    return Run(record["settings"], q, {**record, "q_steps": checkpoint.steps}, run_dir, context)
 
 
 def plot_curve(
