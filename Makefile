@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	@if [ -n "$$CI" ] || [ "$$(id -u)" = 0 ]; then ./.ci/system-deps; fi
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[dev,gym]'
+	@# ray: modsoccer sweep's cluster backend, tested here (an 81 MB wheel, ~290 MB installed)
+	$(BIN)/pip install -q -e '.[dev,gym,ray]'
 	@touch $(STAMP)
 
 setup: $(STAMP)
