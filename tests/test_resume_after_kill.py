@@ -82,3 +82,29 @@ def _saves(folder) -> int:
     from modsoccer.learning.runfolder import SAVES_ARRAY
 
     return int(load_checkpoint(folder / CHECKPOINT).arrays[SAVES_ARRAY])
+
+
+HIDDEN = [
+    *TRAIN[:6],
+    "6000",  # long enough for a lost-keeper state's series to be judged (a split at ~5,100)
+    *TRAIN[7:],
+    "--hidden-states",
+    *("--set", "hidden.detect_every=1000"),
+    *("--set", "hidden.detection.max_order=1"),
+    *("--set", "hidden.detection.criterion=aic"),
+    *("--set", "hidden.detection.min_length=31"),
+    *("--set", "hidden.detection.skip_visits=5"),
+]
+
+
+def test_a_run_that_splits_hidden_states_resumes_exactly(tmp_path):
+    """The suffix tree, the splits found and the table that grew with them survive a kill."""
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert modsoccer([*HIDDEN, "--out", str(whole)]).returncode == 0
+    run = json.loads((whole / RUN_JSON).read_text())
+    assert run["hidden_states"] and run["rows"] > 11  # it did split: the test means something
+    kills = ["curve:3", "wrote:checkpoint.npz:12", "select:1"]
+    kill_and_resume([*HIDDEN, "--out", str(killed)], kills)
+    assert_same_outputs(whole, killed)
+    best = modsoccer(["evaluate", "--run", str(killed), "--which", "best", "--episodes", "1"])
+    assert best.returncode == 0, best.stderr

@@ -154,9 +154,11 @@ class QTable:
         key = int(s) * self._q.shape[1] + int(a)
         entry = self._history.get(key)
         if entry is None:
+            # Zeros, not empty: slots not yet written are saved too, and equal runs must save
+            # equal bytes.
             entry = self._history[key] = [
-                np.empty(self._capacity, dtype=np.float64),
-                np.empty(self._capacity, dtype=np.int64),
+                np.zeros(self._capacity, dtype=np.float64),
+                np.zeros(self._capacity, dtype=np.int64),
                 0,
             ]
         slot = entry[2] % self._capacity
