@@ -180,3 +180,20 @@ def test_modular_learner_changes_only_rows_of_the_relearning_area(tmp_path):
     learned = modular.learns()
     assert changed.any() and not changed[~learned].any()
     assert np.all(loop.q.visits[~learned] == 0)
+
+
+def test_states_about_as_near_both_kernels_compete_and_relearn():
+    """Two kernels' clusters: a state whose costs to both are within the margin is in the
+    re-learning area; with no margin it goes to the nearer kernel."""
+    rng = np.random.default_rng(3)
+    shoot = rng.uniform(0.0, 0.9, (319, 7))
+    avoid = rng.uniform(-0.3, 0.0, (11, 7))
+    modules = ModuleTables(shoot, avoid, {})
+    wide = Modular(modules, ModularSettings(n_clusters=2, competition_margin=3.0))
+    none = Modular(modules, ModularSettings(n_clusters=2, competition_margin=0.0))
+    assert not np.any(none.area == RELEARN)  # two clusters, no band: nothing re-learns
+    band = wide.area == RELEARN
+    assert 0 < band.sum() < modules.n_states
+    assert np.all(wide.area[~band] == none.area[~band])  # the rest keeps its kernel's area
+    # The band lies where the nearer kernel changes: both areas border it.
+    assert set(np.unique(none.area[band])) == {SHOOT, AVOID}

@@ -21,10 +21,12 @@ Fig. 7 shows them.
 
 **Areas.** Every composite state ``s = (s1, s2)`` becomes the vector ``(u_shoot(s1),
 u_avoid(s2))``; ISODATA (:class:`~modsoccer.coordination.isodata.ISODATA`, Mahalanobis
-distance) clusters these vectors starting from the kernels' vectors. The cluster that holds a
-module's kernel is that module's no-more-learning area ``S_i`` (its greedy policy acts there,
-nothing is learned); every other cluster is the re-learning area ``S_rl``. The areas are
-exclusive and cover the space.
+distance) clusters these vectors starting from the kernels' vectors, and each state is then
+classified by its Mahalanobis distance (cost) to the kernels' clusters: a state clearly nearer
+module ``i``'s kernel is in that module's no-more-learning area ``S_i`` (its greedy policy acts
+there, nothing is learned); a state about as near to both (costs within
+``competition_margin``: the behaviours compete) is in the re-learning area ``S_rl``, and so is
+a state of any further cluster ISODATA made. The areas are exclusive and cover the space.
 
 **Learning** happens only in ``S_rl``, by Q-learning from the summed values (eq. 4). Rows of
 ``S_i`` hold module ``i``'s values, fixed: a macro-action from ``S_rl`` into ``S_i`` bootstraps
@@ -72,6 +74,10 @@ class ModularSettings:
     Attributes:
         n_clusters: ISODATA's desired number of clusters ``K``: the two kernels' clusters and
             ``K - 2`` re-learning ones.
+        competition_margin: A state whose costs (squared Mahalanobis distance plus log-volume,
+            i.e. -2 log-likelihood) to the two kernels' clusters differ by at most this is in
+            the re-learning area: 1.0 means neither kernel is more than e^0.5 = 1.65 times as
+            likely. 0: only non-kernel clusters re-learn.
         distance: ISODATA's distance (``mahalanobis``, as in the paper, or ``euclidean``).
         min_cluster_size: ISODATA's ``theta_N``: fewer member states and a cluster is dropped.
         merge_distance: ISODATA's ``theta_C``, in standard deviations (0: never merge).
@@ -88,7 +94,8 @@ class ModularSettings:
         steps_episodes: Rollouts of the shooter's greedy policy that measure ``steps``.
     """
 
-    n_clusters: int = 3
+    n_clusters: int = 2
+    competition_margin: float = 1.0
     distance: str = "mahalanobis"
     min_cluster_size: int = 1
     merge_distance: float = 0.0
@@ -99,6 +106,8 @@ class ModularSettings:
     steps_episodes: int = 100
 
     def __post_init__(self) -> None:
+        if self.competition_margin < 0:
+            raise UsageError(f"competition_margin must be >= 0, got {self.competition_margin}")
         if self.n_clusters < 2:
             raise UsageError(f"n_clusters must be at least 2 (the kernels'), got {self.n_clusters}")
         if self.border not in ("gamma_c", "per_action"):
@@ -148,6 +157,10 @@ def areas(modules: ModuleTables, settings: ModularSettings | None = None) -> np.
     out[fit.labels_ == avoid_cluster] = AVOID
     # A fit that put both kernels in one cluster leaves the shooter that cluster.
     out[fit.labels_ == shoot_cluster] = SHOOT
+    if shoot_cluster != avoid_cluster and settings.competition_margin > 0:
+        costs = fit.transform(x)
+        close = np.abs(costs[:, shoot_cluster] - costs[:, avoid_cluster])
+        out[(out != RELEARN) & (close <= settings.competition_margin)] = RELEARN
     return out
 
 
