@@ -19,10 +19,13 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
+# The main job on its small default: the quick preset of the paper's reproduction (the shipped
+# module runs, the six coordinators, Tables 1 and 2), then a video of its modular learner.
 run: $(STAMP)
 	@mkdir -p $(OUT)
-	$(BIN)/modsoccer rollout --task shoot_avoid --seed 0 --steps 300 --policy chase --video $(OUT)/rollout.mp4
-	@echo "video written to $(OUT)/rollout.mp4"
+	$(BIN)/modsoccer reproduce --preset quick --out $(OUT)/quick
+	$(BIN)/modsoccer video --run $(OUT)/quick/seed0 --method modular --task shoot_avoid --seed 0 --episodes 1 --out $(OUT)/modular.mp4
+	@echo "report: $(OUT)/quick/report.md (tables: $(OUT)/quick/table1.csv, table2.csv); video: $(OUT)/modular.mp4"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
