@@ -311,12 +311,22 @@ def bench_backends(steps: int = 300, repeats: int = 3) -> dict:
     return {f"render_ms_{backend}": ms for backend, ms in best.items()}
 
 
+def bench_sweep(steps: int = 300, repeats: int = 3) -> dict:
+    """A sweep with 1 and 2 workers, and on Ray (:mod:`modsoccer.experiments.sweep_bench`)."""
+    from modsoccer.experiments.sweep_bench import bench_sweep as sweep
+
+    return sweep(steps=steps, repeats=repeats)
+
+
 # Sections of the benchmark: name -> function returning a dict of figures.
 SECTIONS: dict[str, Callable[..., dict]] = {
     "world": bench_world,
     "perception": bench_perception,
     "backends": bench_backends,
+    "sweep": bench_sweep,
 }
+# Run unless --section names others; sweep takes minutes (--section sweep).
+DEFAULT_SECTIONS = ("world", "perception", "backends")
 
 
 def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | None = None) -> dict:
@@ -328,7 +338,7 @@ def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | No
         "mujoco_gl": os.environ.get("MUJOCO_GL"),
         "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
     }
-    for name in sections or tuple(SECTIONS):
+    for name in sections or DEFAULT_SECTIONS:
         out.update(SECTIONS[name](steps=steps, repeats=repeats))
     if "projected_loop_steps_per_s" in out and "physics_raw_steps_per_s" in out:
         out["projected_over_raw_physics"] = (
@@ -350,7 +360,7 @@ def add_parser(subparsers) -> None:
         "--section",
         action="append",
         choices=sorted(SECTIONS),
-        help="run only this section (repeatable)",
+        help=f"run only this section (repeatable; default {', '.join(DEFAULT_SECTIONS)})",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run)

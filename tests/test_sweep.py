@@ -110,6 +110,25 @@ def test_a_module_setting_trains_that_module_per_value_and_its_coordinators_foll
     assert avoid[0].setting.startswith("avoid.alpha=0.1-")
 
 
+def test_shipped_modules_are_used_where_the_package_has_them_and_settings_are_default(tmp_path):
+    shipped = [reproduce.shipped_module(m, 0) for m in ("shoot", "avoid")]
+    if None in shipped or reproduce.shipped_module("shoot", 99) is not None:
+        pytest.skip("needs the package's module runs of seed 0 and none of seed 99")
+    c = config(grid={}, modules="shipped", module={}, seeds=[0, 99], methods=["summation"])
+    plan = sweep.plan(c, tmp_path)
+    trained = sorted(j.name for j in plan.jobs if j.function.endswith("train_module"))
+    assert [(t.split("/")[1], t.split("/")[-1]) for t in trained] == [
+        ("avoid", "seed99"),
+        ("shoot", "seed99"),
+    ]
+    (fixed,) = [j for j in plan.jobs if j.name.startswith("fixed/seed0/")]
+    assert fixed.kwargs["runs"][0]["shoot_run"] == str(shipped[0]) and not fixed.after
+    # A module with settings of its own is trained for every seed.
+    c = dataclasses.replace(c, module={"shoot": {"alpha": 0.2}})
+    trained = [j.name for j in sweep.plan(c, tmp_path).jobs if "train_module" in j.function]
+    assert sorted(t.split("/")[1] for t in trained) == ["avoid", "shoot", "shoot"]
+
+
 def test_folders_are_named_by_resolved_settings(tmp_path):
     a = sweep.plan(config(), tmp_path)
     again = sweep.plan(config(), tmp_path / "elsewhere")
