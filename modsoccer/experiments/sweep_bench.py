@@ -11,6 +11,7 @@ run beside local processes.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -78,6 +79,7 @@ def bench_sweep(steps: int = 300, repeats: int = 3) -> dict:
     installed).
     """
     budget = 20 * steps
+    load = os.getloadavg()[0]  # others' load caps the speedup of a shared machine
     best = {1: float("inf"), 2: float("inf")}
     for _ in range(repeats):
         for workers in best:
@@ -88,6 +90,8 @@ def bench_sweep(steps: int = 300, repeats: int = 3) -> dict:
         "sweep_1_worker_s": best[1],
         "sweep_2_workers_s": best[2],
         "sweep_speedup": best[1] / best[2],
+        "sweep_load_before": load,
+        "sweep_load_after": os.getloadavg()[0],
     }
     try:
         import ray  # noqa: F401
