@@ -389,3 +389,34 @@ def test_the_ray_backend_gives_the_same_runs_as_local_processes(local_sweep, tmp
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads(done.stdout)["backend"] == "ray"
     _same_runs(local_sweep[0], out)
+
+
+def test_on_ray_a_failed_or_dead_run_is_reported_and_the_others_go_on(tmp_path):
+    pytest.importorskip("ray", reason="the ray extra is not installed (pip install .[ray])")
+    from modsoccer.experiments.runner import Job, run_jobs
+
+    log = str(tmp_path / "log")
+    jobs = [
+        Job("b", "jobfns:after", {"names": ["a"], "log": log}, after=("a",)),
+        Job("a", "jobfns:square", {"x": 3, "log": log}),
+        Job("bad", "jobfns:fail", {"message": "no ball in sight"}),
+        Job("downstream", "jobfns:square", {"x": 5}, after=("bad",)),
+        Job("dead", "jobfns:die"),
+    ]
+    out = run_jobs(jobs, workers=2, progress=False, backend="ray")
+    assert out["a"].summary == {"x": 3, "square": 9} and out["b"].summary["saw"] == ["3"]
+    assert not out["bad"].ok and "ValueError: no ball in sight" in out["bad"].error
+    assert "\n" not in out["bad"].error
+    assert out["downstream"].error == "not run: bad failed"
+    assert not out["dead"].ok and "WorkerCrashedError" in out["dead"].error
+    import ray
+
+    assert not ray.is_initialized()  # the instance started for the jobs is shut down
+
+
+def test_an_unreachable_ray_cluster_is_refused_in_one_line(tmp_path):
+    pytest.importorskip("ray", reason="the ray extra is not installed (pip install .[ray])")
+    from modsoccer.experiments.runner import Job, run_jobs
+
+    with pytest.raises(UsageError, match="cannot reach the Ray cluster at 127.0.0.1:1"):
+        run_jobs([Job("a", "jobfns:square", {"x": 1})], backend="ray", address="127.0.0.1:1")
