@@ -35,6 +35,8 @@ from modsoccer.hidden import (
 CRITERIA = ("aic", "bic", "lrt")
 PREPARATIONS = ("detrended", "increments", "values")
 THRESHOLDS = (1, 2, 3)
+# The likelihood-ratio test at other levels than the default 0.001.
+LEVELS = ("lrt@0.05/increments/1", "lrt@0.01/increments/1", "lrt@0.0001/increments/1")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,10 +73,15 @@ def parse() -> Args:
 
 
 def settings_of(name: str, window: int) -> DetectionSettings:
-    """A detector from its ``criterion/preparation/threshold`` name."""
+    """A detector from its ``criterion[@level]/preparation/threshold`` name."""
     criterion, prepare, threshold = name.split("/")
+    criterion, _, level = criterion.partition("@")
     return DetectionSettings(
-        criterion=criterion, prepare=prepare, min_order=int(threshold), window=window
+        criterion=criterion,
+        prepare=prepare,
+        min_order=int(threshold),
+        window=window,
+        alpha=float(level) if level else DetectionSettings().alpha,
     )
 
 
@@ -98,6 +105,7 @@ def corridor(args: Args, seed: int) -> AliasedCorridor:
 def one_detection(args: Args, learning: CorridorLearning, seconds: dict) -> list[dict]:
     """Phase 1: every configuration on the same tables."""
     names = [f"{c}/{p}/{k}" for c in CRITERIA for p in PREPARATIONS for k in THRESHOLDS]
+    names += LEVELS
     counts = {name: [0, 0, 0, 0] for name in names}
     for seed in range(args.seeds):
         env = corridor(args, seed)

@@ -31,18 +31,19 @@ class DetectionSettings:
     max_order: int = 3
     """``P``: every ``ARMA(p, q)`` with ``p, q <= P`` is fitted."""
     criterion: str = "lrt"
-    """``"lrt"``, ``"bic"`` or ``"aic"`` (the paper's eq. 11): see :mod:`~.order`. The test
-    flags no healthy state of the aliased corridor where BIC flags 4 % and AIC over 30 %."""
+    """``"lrt"``, ``"bic"`` or ``"aic"`` (the paper's eq. 11): see :mod:`~.order`. On the
+    aliased corridor (20 seeds) the test flagged no healthy state, BIC 5 %, AIC 53 %."""
     estimator: str = "fast"
     """``"fast"`` (Hannan-Rissanen) or ``"statsmodels"`` (exact MLE, ~1000x slower)."""
     min_order: int = 1
     """A series flags its state when its ``p + q`` is at least this. The paper's text says
     "more than 2" (3), its Table 3 lists orders 1 and 2."""
     alpha: float = 0.001
-    """Level of the ``"lrt"`` test, per series."""
+    """Level of the ``"lrt"`` test, per series (0.01 flagged 2 healthy states of 80)."""
     prepare: str = "increments"
-    """``"increments"``: the changes ``Q_t - Q_{t-1}`` made by the updates; ``"values"``: the
-    values themselves, demeaned. See :func:`prepare_series`."""
+    """``"increments"``: the changes ``Q_t - Q_{t-1}`` made by the updates; ``"detrended"``:
+    those less their straight-line trend; ``"values"``: the values themselves (the paper's
+    literal reading). See :func:`prepare_series`."""
     min_length: int = 100
     """Series with fewer recorded values (in the examined part) are not examined: too short
     to tell an order, so not hidden."""
