@@ -47,8 +47,8 @@ class Args:
     """Seeds 0 .. seeds - 1."""
     episodes: int = 3000
     """Episodes learned before a detection."""
-    alpha_min: float = 0.0
-    """The learning rate's floor (0: it decays as 1 / visits for ever)."""
+    alpha_min: float = 0.02
+    """The learning rate's floor (the soccer learner's; 0: it decays as 1 / visits for ever)."""
     slip: float = 0.2
     """The corridor's slip probability."""
     window: int = 300

@@ -13,7 +13,7 @@ from modsoccer.hidden import (
     learn_corridor,
 )
 
-LEARNING = CorridorLearning(episodes=3000, alpha_min=0.0, detect_every=3000, settle=1500)
+LEARNING = CorridorLearning(episodes=3000, detect_every=3000, settle=1500)
 
 
 def corridor(seed, slip=0.2):

@@ -253,8 +253,6 @@ def learn_corridor(
             row = row_next
         if not settings.detect_every:
             continue
-        if episode % settings.detect_every == settings.settle:
-            since = q.updates
         if episode % settings.detect_every == 0:
             found = detect_hidden(q, settings.detection, mapper.live_states(), since=since)
             run.windows.append((episode, since))
@@ -262,6 +260,8 @@ def learn_corridor(
             if settings.split:
                 for hidden in found:
                     mapper.split(hidden.state, q)
+        if episode % settings.detect_every == settings.settle:
+            since = q.updates
     return run
 
 
