@@ -65,7 +65,9 @@ def _lowest(scores: np.ndarray) -> tuple[int, int]:
     return int(p.ravel()[best]), int(q.ravel()[best])
 
 
-def choose_order(sigma2: ArrayLike, n: int, criterion: str = "aic", alpha: float = 0.01):
+def choose_order(
+    sigma2: ArrayLike, n: int, criterion: str = "aic", alpha: float = 0.01
+) -> tuple[int, int]:
     """The order a criterion picks from a grid of innovation variances.
 
     Args:
@@ -92,7 +94,10 @@ def choose_order(sigma2: ArrayLike, n: int, criterion: str = "aic", alpha: float
     return _lowest(log_p)
 
 
-def _check(series: ArrayLike, max_order: int, criterion: str, estimator: str, alpha: float):
+def _check(
+    series: ArrayLike, max_order: int, criterion: str, estimator: str, alpha: float
+) -> np.ndarray:
+    """The series as a float array, after refusing bad arguments with a UsageError."""
     if isinstance(max_order, bool) or not isinstance(max_order, int | np.integer):
         raise UsageError(f"max_order must be an integer, got {max_order!r}")
     if not 0 <= max_order <= 8:
