@@ -257,26 +257,34 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
 
 
 def _orderings(table1: list[dict]) -> list[str]:
-    """For each column, the paper's ranking of the methods and ours, and the pairs reversed."""
+    """For each column, the paper's ranking of the methods and ours (best first), and the pairs
+    the paper ranks one way and we the other.
+    """
     out = []
     for column, _ in METRICS:
-        better_low = column == "steps_to_shoot"
+        fewer_is_better = column == "steps_to_shoot"
         ours = {r["method"]: r[column] for r in table1 if r[column] is not None}
         paper = {r["method"]: r[f"paper_{column}"] for r in table1}
 
-        def ranking(values, better_low=better_low):
-            return sorted(values, key=lambda m: values[m], reverse=not better_low)
+        def ranking(values, fewer_is_better=fewer_is_better):
+            return sorted(values, key=lambda m: values[m], reverse=not fewer_is_better)
 
-        reversed_pairs = [
-            f"{a} > {b}"
-            for i, a in enumerate(ranking(paper))
-            for b in ranking(paper)[i + 1 :]
-            if a in ours and b in ours and (ours[a] < ours[b]) != better_low and ours[a] != ours[b]
+        def better(values, a, b, fewer_is_better=fewer_is_better):
+            return values[a] < values[b] if fewer_is_better else values[a] > values[b]
+
+        best_paper = ranking(paper)
+        swapped = [
+            f"{a} / {b}"
+            for i, a in enumerate(best_paper)
+            for b in best_paper[i + 1 :]
+            if a in ours and b in ours and better(ours, b, a)
         ]
-        out.append(
-            f"- {column}: paper {' > '.join(ranking(paper))}; ours {' > '.join(ranking(ours))}"
-            + (f". Reversed here: {', '.join(reversed_pairs)}." if reversed_pairs else ".")
-        )
+        line = f"- {column} ({'fewer' if fewer_is_better else 'more'} is better): paper "
+        line += f"{', '.join(best_paper)}; ours {', '.join(ranking(ours))}."
+        if swapped:
+            line += " The paper ranks the first of each pair higher, we the second: "
+            line += f"{'; '.join(swapped)}."
+        out.append(line)
     return out
 
 
