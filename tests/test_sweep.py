@@ -133,17 +133,18 @@ def test_folders_are_named_by_resolved_settings(tmp_path):
     a = sweep.plan(config(), tmp_path)
     again = sweep.plan(config(), tmp_path / "elsewhere")
     assert [r.setting for r in a.runs] == [r.setting for r in again.runs]  # deterministic
-    # One setting spelled two ways (a nested table, a dotted name; a default said out loud)
+    # One setting spelled two ways (a nested table, a dotted name), or left at its default,
     # is one folder; a changed base setting is another.
-    spelled = config(grid={"coordination.modular": [{"n_clusters": 3}]})
-    default = config(grid={"coordination.modular.n_clusters": [3]})
-    assert (
-        sweep.plan(spelled, tmp_path).runs[0].setting.split("-")[-1]
-        == (sweep.plan(default, tmp_path).runs[0].setting.split("-")[-1])
-    )
-    base = sweep.plan(config(grid={}), tmp_path).runs
-    modular = next(r for r in base if r.method == "modular")
-    assert modular.setting.split("-")[-1] == a.runs[1].setting.split("-")[-1]  # n_clusters=3
+    k = CoordinationSettings().modular.n_clusters
+
+    def modular_hash(c):
+        run = next(r for r in sweep.plan(c, tmp_path).runs if r.method == "modular")
+        return run.setting.split("-")[-1]
+
+    nested = modular_hash(config(grid={"coordination.modular": [{"n_clusters": k}]}))
+    assert nested == modular_hash(config(grid={"coordination.modular.n_clusters": [k]}))
+    assert nested == modular_hash(config(grid={}))
+    assert nested != modular_hash(config(grid={"coordination.modular.n_clusters": [k + 1]}))
     longer = config(eval_episodes=2)
     assert {r.setting for r in sweep.plan(longer, tmp_path).runs}.isdisjoint(
         {r.setting for r in a.runs}
