@@ -196,7 +196,9 @@ def test_the_example_in_help_is_a_valid_sweep(tmp_path):
     c = sweep.SweepConfig(**tomllib.loads(sweep.EXAMPLE_TOML))
     plan = sweep.plan(c, tmp_path)
     modular = {r.setting for r in plan.runs if r.method == "modular"}
-    assert len(modular) == 6  # 3 cluster counts x 2 merge distances
+    assert len(modular) == 12  # 3 cluster counts x 2 merge distances x 2 perceptions
+    trained = [j for j in plan.jobs if j.function.endswith("train_module")]
+    assert len(trained) == 3 * 2 * 2  # seeds x modules x perceptions
     assert "modsoccer sweep --config isodata.toml" in sweep.EXAMPLE
 
 

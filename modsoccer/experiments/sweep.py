@@ -68,8 +68,12 @@ steps = 400_000
 "coordination.modular.n_clusters" = [3, 4, 6]
 "method.modular.modular.merge_distance" = [0.0, 1.0]
 
-[[points]]                   # and/or a list of settings (each with every grid combination)
-"module.shoot.perception" = "projected"
+[[points]]                   # and/or a list of settings, each with every grid combination
+"coordination.perception" = "projected"
+[[points]]                   # (settings that go together: modules and coordinators see alike)
+"coordination.perception" = "camera"
+"module.shoot.perception" = "camera"
+"module.avoid.perception" = "camera"
 
 [plot]                       # one metric against one swept setting (plot.png)
 metric = "success_pct"
