@@ -181,7 +181,7 @@ def markdown(
     lines = [
         f"# Sweep `{config.name}`",
         "",
-        f"{len(config.seeds)} seeds ({', '.join(map(str, config.seeds))}); coordinators "
+        f"Seeds {', '.join(map(str, config.seeds))}; coordinators "
         f"evaluated greedily on {config.eval_episodes} held-out episodes (seed "
         f"{config.eval_seed} + run seed). Mean ± standard deviation over seeds. Wall time "
         f"{seconds / 60:.1f} min, backend {backend}, {workers or 'all'} worker(s). Every "
@@ -241,9 +241,11 @@ def plot(entries: Sequence[dict], metric: str, against: str, path: Path) -> bool
         x, y, err = (np.array(v, float) for v in zip(*points, strict=True))
         ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=label)
     for label, (mean, _) in levels.items():
-        ax.axhline(mean, linestyle=":", color="grey", label=f"{label} (not swept)")
+        ax.axhline(mean, linestyle=":", color="grey", label=f"{label} (does not read it)")
     if not numeric:
         ax.set_xticks(range(len(xs)), [str(_cell(x)) for x in xs])
+    elif all(isinstance(x, int) for x in xs):
+        ax.set_xticks(xs)
     ax.set_xlabel(against)
     ax.set_ylabel(f"{metric} (mean ± std over seeds)")
     ax.grid(alpha=0.3)
