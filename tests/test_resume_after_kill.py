@@ -90,6 +90,7 @@ HIDDEN = [
     *TRAIN[7:],
     "--hidden-states",
     *("--set", "hidden.detect_every=1000"),
+    *("--set", "hidden.settle=0"),
     *("--set", "hidden.detection.max_order=1"),
     *("--set", "hidden.detection.criterion=aic"),
     *("--set", "hidden.detection.min_length=31"),

@@ -40,6 +40,10 @@ class HiddenStateSettings:
             around the new sub-states", section 2.2(c)); the schedule's elsewhere.
         explore_visits: Updates of a sub-state's row, over all actions, for which it counts
             as new.
+        settle: Where between two detections, as a share of ``detect_every``, the detector's
+            window starts: only values written after it are examined, so that the transient a
+            split starts (new rows learning from copied values, their predecessors' targets
+            moving) is left out. 0: every value recorded.
         detection: How a series is judged hidden.
     """
 
@@ -50,6 +54,7 @@ class HiddenStateSettings:
     max_splits: int = 10
     explore: float = 0.3
     explore_visits: int = 200
+    settle: float = 0.5
     detection: DetectionSettings = field(default_factory=DetectionSettings)
 
 
@@ -84,6 +89,11 @@ class HiddenStates:
         self.describe_state = describe
         self.action_names = action_names
         self.next_detection = settings.detect_every
+        # Only values written after ``since`` (an update count) are examined: it is taken
+        # halfway between detections, so that the transient a split starts (new rows learning
+        # from their copied values, and their predecessors' targets moving) is left out.
+        self.since = 0
+        self.next_settle = round(settings.detect_every * settings.settle) or None
         self.found: list[dict] = []  # every split: when, which row, its order, its words
 
     # ------------------------------------------------------------------ acting
@@ -119,13 +129,18 @@ class HiddenStates:
     def at_boundary(self, q: QTable, steps: int) -> list[dict]:
         """Between episodes: detect and split when due; returns what was split now."""
         s = self.settings
+        if self.next_settle is not None and self.next_settle <= steps < self.next_detection:
+            self.since = q.updates
+            self.next_settle = (steps // s.detect_every + 1) * s.detect_every + round(
+                s.detect_every * s.settle
+            )
         if steps < self.next_detection:
             return []
         self.next_detection = (steps // s.detect_every + 1) * s.detect_every
         candidates = sorted(
             (
                 h
-                for h in detect_hidden(q, s.detection, self.mapper.live_states())
+                for h in detect_hidden(q, s.detection, self.mapper.live_states(), since=self.since)
                 if self.mapper.can_split(h.state)
             ),
             key=lambda h: (-sum(h.order), h.state),
@@ -164,6 +179,7 @@ class HiddenStates:
         return {
             **self.mapper.to_arrays("hidden/mapper"),
             "hidden/next_detection": np.int64(self.next_detection),
+            "hidden/since": np.array([self.since, self.next_settle or -1], np.int64),
             "hidden/found": found,
             "hidden/found_words": np.frombuffer(
                 "\n".join(e["state"] for e in self.found).encode(), dtype=np.uint8
@@ -177,6 +193,8 @@ class HiddenStates:
         """Restore :meth:`to_arrays`."""
         self.mapper = SuffixTreeMapper.from_arrays(arrays, "hidden/mapper")
         self.next_detection = int(arrays["hidden/next_detection"])
+        self.since, next_settle = (int(v) for v in arrays["hidden/since"])
+        self.next_settle = None if next_settle < 0 else next_settle
         words = arrays["hidden/found_words"].tobytes().decode().split("\n")
         rows, i = arrays["hidden/found_rows"].tolist(), 0
         self.found = []
