@@ -18,6 +18,8 @@ seeds = 1
 modules = "train"
 eval_episodes = 2
 eval_seed = 900_000
+hidden_states = true
+hidden = {detect_every = 400, settle = 0.0, detection = {max_order = 1, min_length = 31, skip_visits = 5, criterion = "aic"}}
 [module.shoot]
 steps = 1200
 eval_every = 600
@@ -81,6 +83,9 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
     assert 0 <= float(table2[1]["states_learned"]) < 3509
     report = (out / "report.md").read_text()
     assert "## Table 1" in report and "| modular |" in report and "57.3" in report
+    # With hidden states: the learners' twins ran, and the report compares them.
+    assert (out / "seed0" / "modular_hidden" / "evaluation.json").is_file()
+    assert "## Hidden states" in report and "| relearning_hidden |" in report
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "seed0" in p.parts}
     again = modsoccer(args)
     assert again.returncode == 0

@@ -17,7 +17,7 @@ from modsoccer.coordination.relearning import Relearning
 from modsoccer.coordination.summation import Summation
 from modsoccer.coordination.switching import Switching, SwitchingSettings
 from modsoccer.errors import UsageError
-from modsoccer.learning.greedy import greedy_policy
+from modsoccer.hidden.refine import HiddenStates, HiddenStateSettings, table_policy
 from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
 from modsoccer.macro import MacroSettings
@@ -49,6 +49,7 @@ class CoordinationSettings(LoopSettings):
         macro: When a macro-action ends.
         switching: The situations of the two switching methods.
         modular: How modular learning divides the space and discounts in ``S_rl``.
+        hidden: Hidden-state detection and splitting while learning (off by default).
     """
 
     steps: int = 300_000
@@ -65,6 +66,7 @@ class CoordinationSettings(LoopSettings):
     macro: MacroSettings = field(default_factory=MacroSettings)
     switching: SwitchingSettings = field(default_factory=SwitchingSettings)
     modular: ModularSettings = field(default_factory=ModularSettings)
+    hidden: HiddenStateSettings = field(default_factory=HiddenStateSettings)
 
     def check(self) -> None:  # noqa: D102
         super().check()
@@ -111,14 +113,20 @@ class Evaluator:
         self.perception, self.episode_seconds, self.macro = perception, episode_seconds, macro
         self._env = None
 
-    def __call__(self, table: np.ndarray | QTable, episodes: int, seed: int) -> dict:
-        """Table 1's metrics of the greedy policy of ``table`` on ``episodes`` of ``seed``."""
+    def __call__(
+        self, table: np.ndarray | QTable, episodes: int, seed: int, context: dict | None = None
+    ) -> dict:
+        """Table 1's metrics of the greedy policy of ``table`` on ``episodes`` of ``seed``
+        (through the mapper in ``context`` for a table whose hidden states were split).
+        """
         from modsoccer.evaluation import evaluate_policy
 
         if self._env is None:
             self._env = composite_env(seed, self.perception, self.episode_seconds, self.macro)
         self._env.env.random_state.seed(seed)
-        return evaluate_policy(self._env, greedy_policy(table), episodes)
+        if isinstance(table, np.ndarray):
+            table = QTable.from_values(table)
+        return evaluate_policy(self._env, table_policy(table, context=context), episodes)
 
 
 class CoordinationLearner(Learner):
@@ -147,9 +155,16 @@ class CoordinationLearner(Learner):
         self.macro = composite_env(
             seeds.env, settings.perception, settings.episode_seconds, settings.macro
         )
-        self.q = QTable.from_values(coordinator.table())
+        h = settings.hidden
+        self.q = QTable.from_values(coordinator.table(), history=h.history if h.enabled else 0)
         # A list of bools: indexed once per macro-action, faster than a numpy array.
-        self._learns = coordinator.learns().tolist()
+        self._base_learns = coordinator.learns()
+        self._learns = self._base_learns.tolist()
+        if h.enabled:
+            from modsoccer.actions import ACTIONS
+
+            space = self.macro.space
+            self.hidden = HiddenStates(h, space.n, self.q.n_actions, space.describe, ACTIONS)
         self._evaluate = Evaluator(settings.perception, settings.episode_seconds, settings.macro)
 
     def spec(self) -> dict:  # noqa: D102
@@ -164,8 +179,21 @@ class CoordinationLearner(Learner):
         """Explore only where it learns: elsewhere a module's greedy policy acts."""
         return epsilon if self._learns[s] else 0.0
 
-    def evaluate(self, q: QTable, episodes: int, seed: int) -> dict:  # noqa: D102
-        return self._evaluate(q, episodes, seed)
+    def evaluate(  # noqa: D102
+        self, q: QTable, episodes: int, seed: int, context: dict | None = None
+    ) -> dict:
+        if context is None and self.hidden is not None:
+            context = self.snapshot()
+        return self._evaluate(q, episodes, seed, context)
+
+    def grew(self, splits: list[dict]) -> None:
+        """A split row's sub-states learn where it did (its area is theirs)."""
+        for split in splits:
+            self._learns += [self._learns[split["row"]]] * len(split["new_rows"])
+
+    def restore_state(self, arrays: dict[str, np.ndarray]) -> None:  # noqa: D102
+        if self.hidden is not None:
+            self._learns = self._base_learns[self.hidden.base_states()].tolist()
 
     def score(self, metrics: dict) -> float:
         """Success of shooting."""
@@ -174,8 +202,8 @@ class CoordinationLearner(Learner):
     def record(self) -> dict:  # noqa: D102
         return {
             **self.coordinator.record(),
-            "states_learned": int(sum(self._learns)),
-            "states_total": len(self._learns),
+            "states_learned": int(self._base_learns.sum()),
+            "states_total": len(self._base_learns),
             "gamma": self.gamma,
         }
 

@@ -156,3 +156,52 @@ def fig7(settings, out: Path, path: Path, seed: int = 0) -> bool:
     _save(fig, path)
     plt.close(fig)
     return True
+
+
+def fig8(settings, out: Path, path: Path) -> bool:
+    """Fig. 8: the Q-value series of a state found hidden, before its split (the detection
+    marked) and of the sub-states that replaced it after; ``False`` if no run split any.
+    """
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from modsoccer.actions import ACTIONS
+    from modsoccer.learning.checkpoint import load_checkpoint
+    from modsoccer.learning.qtable import QTable
+
+    for seed in range(settings.seeds):
+        for method in ("modular_hidden", "relearning_hidden"):
+            folder = out / f"seed{seed}" / method
+            if not (folder / "run.json").is_file():
+                continue
+            found = json.loads((folder / "run.json").read_text()).get("hidden_states", [])
+            if not found:
+                continue
+            q = QTable.from_arrays(load_checkpoint(folder / "checkpoint.npz").arrays)
+            e = max(found, key=lambda e: (sum(e["order"]), -e["steps"]))
+            a = e["action"]
+            fig, ax = plt.subplots(figsize=(9, 4.5))
+            when, values = q.history(e["row"], a)
+            ax.plot(when, values, color="k", lw=1.2, label=f"Q(s, {ACTIONS[a]}) before the split")
+            for row in e["new_rows"]:
+                when, values = q.history(row, a)
+                if len(when):
+                    ax.plot(when, values, lw=0.9, alpha=0.8)
+            ax.axvline(e["updates"], color="tab:red", ls="--", label="found hidden")
+            ax.set_xlabel("updates of the table")
+            ax.set_ylabel("action value")
+            ax.set_title(
+                f"{method}, run {seed}: {e['state']}, ARMA{tuple(e['order'])}; "
+                f"{len(e['new_rows'])} sub-states after",
+                fontsize=9,
+            )
+            ax.legend(fontsize="small")
+            fig.tight_layout()
+            _save(fig, path)
+            plt.close(fig)
+            return True
+    return False

@@ -195,7 +195,9 @@ def learn_method(
         loop.restore()
     last = loop.run(progress=False)
     run = load_run(out_dir, "best")
-    metrics = Evaluator(s.perception, s.episode_seconds, s.macro)(run.q, episodes, eval_seed)
+    metrics = Evaluator(s.perception, s.episode_seconds, s.macro)(
+        run.q, episodes, eval_seed, run.context
+    )
     result = {
         **coordinator.record(),
         **record,

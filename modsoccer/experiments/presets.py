@@ -35,6 +35,10 @@ class ReproduceSettings:
             for modules trained here.
         coordination: ``CoordinationSettings`` overrides for every method.
         method: ``CoordinationSettings`` overrides per method, after ``coordination``.
+        hidden_states: Also run re-learning and modular learning with hidden-state detection
+            and splitting (``relearning_hidden``, ``modular_hidden``), for Table 3 and Fig. 8
+            and the comparison with the plain learners.
+        hidden: ``HiddenStateSettings`` overrides of those runs (``enabled`` is implied).
     """
 
     name: str = "custom"
@@ -46,6 +50,8 @@ class ReproduceSettings:
     module: dict[str, dict] = field(default_factory=dict)
     coordination: dict[str, Any] = field(default_factory=dict)
     method: dict[str, dict] = field(default_factory=dict)
+    hidden_states: bool = False
+    hidden: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.seeds < 1:
@@ -56,8 +62,14 @@ class ReproduceSettings:
             raise UsageError(f"eval_episodes must be positive, got {self.eval_episodes}")
 
     def method_settings(self, method: str) -> dict:
-        """The ``CoordinationSettings`` overrides of ``method``."""
-        return {**self.coordination, **self.method.get(method, {}), "method": method}
+        """The ``CoordinationSettings`` overrides of ``method`` (``<learner>_hidden``: the
+        learner's, with hidden states on).
+        """
+        base, hidden = method.removesuffix("_hidden"), method.endswith("_hidden")
+        out = {**self.coordination, **self.method.get(base, {}), "method": base}
+        if hidden:
+            out["hidden"] = {**out.get("hidden", {}), **self.hidden, "enabled": True}
+        return out
 
 
 def load_preset(name_or_path: str) -> ReproduceSettings:

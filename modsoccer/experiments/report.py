@@ -135,8 +135,13 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
 
     _write_csv(out / "table1.csv", table1)
     _write_csv(out / "table2.csv", table2)
+    hidden = _hidden_comparison(evals, out, settings.seeds)
+    if hidden["table3"]:
+        _write_csv(out / "table3.csv", hidden["table3"])
     figures = _figures(settings, out)
     text = _markdown(settings, table1, table2, differences, seconds, workers, failed, figures)
+    if hidden["comparison"]:
+        text += _hidden_markdown(hidden)
     from modsoccer.io.atomic import atomic_path
 
     with atomic_path(out / "report.md") as tmp:
@@ -146,6 +151,7 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
         "table1": table1,
         "table2": table2,
         "modular_minus_relearning": differences,
+        "hidden_states": hidden["comparison"],
         "seconds": round(seconds, 1),
         "workers": workers,
         "failed": failed,
@@ -153,6 +159,93 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     }
     write_json(out / "summary.json", summary)
     return summary
+
+
+def _hidden_comparison(evals: dict, out: Path, seeds: int) -> dict:
+    """The learners with hidden states against the plain ones (mean over runs), and every
+    state they split (Table 3's analogue), from the runs' ``run.json``.
+    """
+    from modsoccer.actions import ACTIONS
+
+    comparison, table3 = [], []
+    for method in ("relearning", "modular"):
+        twin = f"{method}_hidden"
+        if twin not in evals:
+            continue
+        for name in (method, twin):
+            row = {"method": name}
+            for column, key in METRICS:
+                mean, std = _mean_std([e[key] if e else None for e in evals[name]])
+                row |= {column: mean, f"{column}_std": std}
+            comparison.append(row)
+        for seed in range(seeds):
+            run_json = out / f"seed{seed}" / twin / "run.json"
+            if not run_json.is_file():
+                continue
+            record = json.loads(run_json.read_text())
+            for e in record.get("hidden_states", []):
+                table3.append(
+                    {
+                        "seed": seed,
+                        "method": twin,
+                        "found_at_primitives": e["steps"],
+                        "state": e["state"],
+                        "p": e["order"][0],
+                        "q": e["order"][1],
+                        "action": ACTIONS[e["action"]],
+                        "sub_states": len(e["new_rows"]),
+                    }
+                )
+    return {"comparison": comparison, "table3": table3}
+
+
+def _hidden_markdown(hidden: dict) -> str:
+    lines = [
+        "",
+        "## Hidden states (Table 3, Fig. 8)",
+        "",
+        "Re-learning and modular learning again, detecting hidden states from their Q-value "
+        "series (ARMA orders, `modsoccer.hidden`) and splitting each into (s_prev, a_prev, s) "
+        "tuples while learning, against the same learners without.",
+        "",
+        "| method | success of shooting (%) | steps to collision | steps to shooting |",
+        "| --- | --- | --- | --- |",
+    ]
+    for r in hidden["comparison"]:
+        cells = [
+            _fmt(r[c]) + ("" if r[f"{c}_std"] is None else f" ± {_fmt(r[f'{c}_std'])}")
+            for c, _ in METRICS
+        ]
+        lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
+    by = {r["method"]: r for r in hidden["comparison"]}
+    for method in ("relearning", "modular"):
+        plain, split = by.get(method), by.get(f"{method}_hidden")
+        if plain and split and None not in (plain["success_pct"], split["success_pct"]):
+            ratio = (split["steps_to_collision"] or 0) / (plain["steps_to_collision"] or 1)
+            gain = split["success_pct"] - plain["success_pct"]
+            lines.append(
+                f"\n{method}: {gain:+.1f} points of success and {ratio:.2f}x the steps to "
+                "collision with hidden states."
+            )
+    rows = hidden["table3"]
+    lines += [
+        "",
+        f"States found hidden: {len(rows)} (all in `table3.csv`); the first of each run:",
+        "",
+        "| run | method | found at (primitives) | state | (p, q) | sub-states |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    seen = set()
+    for r in rows:
+        if (r["seed"], r["method"]) in seen:
+            continue
+        seen.add((r["seed"], r["method"]))
+        lines.append(
+            f"| {r['seed']} | {r['method']} | {r['found_at_primitives']:,} | {r['state']} | "
+            f"({r['p']}, {r['q']}) | {r['sub_states']} |"
+        )
+    lines += ["", "Fig. 8 (if a run split a state): `fig8.png`.", ""]
+    return "\n".join(lines) + "\n"
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -170,7 +263,12 @@ def _figures(settings, out: Path) -> list[str]:
     from modsoccer.experiments import figures
 
     made = []
-    for name, make in (("curves.png", figures.curves), ("fig7.png", figures.fig7)):
+    makers = (
+        ("curves.png", figures.curves),
+        ("fig7.png", figures.fig7),
+        ("fig8.png", figures.fig8),
+    )
+    for name, make in makers:
         try:
             if make(settings, out, out / name):
                 made.append(name)

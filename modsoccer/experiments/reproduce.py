@@ -80,10 +80,10 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
             "out": str(where),
         }
         jobs.append(Job(f"seed{seed}/fixed", f"{JOBS}:evaluate_fixed_methods", fixed, tuple(after)))
-        for method in LEARNING:
+        for method in learners(settings):
             kwargs = {
                 **common,
-                "method": method,
+                "method": method.removesuffix("_hidden"),
                 "settings": settings.method_settings(method),
                 "seed": seed,
                 "out": str(where / method),
@@ -92,15 +92,24 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
     return jobs
 
 
+def learners(settings: ReproduceSettings) -> tuple[str, ...]:
+    """The learning runs of a seed: re-learning and modular learning, and with hidden states
+    their ``_hidden`` twins.
+    """
+    return (*LEARNING, *(f"{m}_hidden" for m in LEARNING if settings.hidden_states))
+
+
 def method_results(outcomes: dict[str, Outcome], seeds: int) -> dict[str, list[dict | None]]:
     """Each method's evaluation per seed (``None`` where its job failed)."""
-    results: dict[str, list[dict | None]] = {m: [] for m in (*FIXED, *LEARNING)}
+    names = {name.split("/", 1)[1] for name in outcomes if name.count("/") == 1}
+    hidden = tuple(m for m in (f"{m}_hidden" for m in LEARNING) if m in names)
+    results: dict[str, list[dict | None]] = {m: [] for m in (*FIXED, *LEARNING, *hidden)}
     for seed in range(seeds):
         fixed = outcomes.get(f"seed{seed}/fixed")
         for method in FIXED:
             ok = fixed is not None and fixed.ok
             results[method].append(fixed.summary[method] if ok else None)
-        for method in LEARNING:
+        for method in (*LEARNING, *hidden):
             o = outcomes.get(f"seed{seed}/{method}")
             results[method].append(o.summary if o is not None and o.ok else None)
     return results
@@ -148,6 +157,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seeds", type=int, default=None, help="runs (default: the preset's)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     p.add_argument("--perception", default=None, help="projected or camera (default: preset's)")
+    p.add_argument(
+        "--hidden-states",
+        action="store_true",
+        help="also run re-learning and modular learning with hidden-state detection (ARMA on "
+        "their Q-value series) and splitting; the report adds Table 3, Fig. 8 and the "
+        "comparison with the plain learners",
+    )
     p.add_argument("--out", required=True, help="the experiment's folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -171,6 +187,8 @@ def run(args: argparse.Namespace) -> int:
             m: {**settings.module.get(m, {}), "perception": args.perception}
             for m in ("shoot", "avoid")
         }
+    if args.hidden_states:
+        changes["hidden_states"] = True
     settings = dataclasses.replace(settings, **changes)
     workers = args.workers or os.cpu_count() or 1
     summary = reproduce(settings, args.out, workers, progress=not args.no_progress)

@@ -151,6 +151,7 @@ class HiddenStates:
             new_rows = self.mapper.split(h.state, q)
             entry = {
                 "steps": steps,
+                "updates": int(q.updates),
                 "row": int(h.state),
                 "state": words,
                 "order": [int(v) for v in h.order],
@@ -173,9 +174,12 @@ class HiddenStates:
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Everything needed to continue exactly (the tree, the schedule, the splits)."""
         found = np.array(
-            [[e["steps"], e["row"], e["order"][0], e["order"][1], e["action"]] for e in self.found],
+            [
+                [e["steps"], e["row"], e["order"][0], e["order"][1], e["action"], e["updates"]]
+                for e in self.found
+            ],
             np.int64,
-        ).reshape(-1, 5)
+        ).reshape(-1, 6)
         return {
             **self.mapper.to_arrays("hidden/mapper"),
             "hidden/next_detection": np.int64(self.next_detection),
@@ -198,7 +202,7 @@ class HiddenStates:
         words = arrays["hidden/found_words"].tobytes().decode().split("\n")
         rows, i = arrays["hidden/found_rows"].tolist(), 0
         self.found = []
-        for (steps, row, p, q, action), text in zip(
+        for (steps, row, p, q, action, updates), text in zip(
             arrays["hidden/found"].tolist(),
             words if len(arrays["hidden/found"]) else [],
             strict=True,
@@ -207,6 +211,7 @@ class HiddenStates:
             self.found.append(
                 {
                     "steps": steps,
+                    "updates": updates,
                     "row": row,
                     "state": text,
                     "order": [p, q],
