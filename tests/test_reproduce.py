@@ -19,7 +19,10 @@ modules = "train"
 eval_episodes = 2
 eval_seed = 900_000
 hidden_states = true
-hidden = {detect_every = 400, settle = 0.0, detection = {max_order = 1, min_length = 31, skip_visits = 5, criterion = "aic"}}
+[hidden]
+detect_every = 400
+settle = 0.0
+detection = {max_order = 1, min_length = 31, skip_visits = 5, criterion = "aic"}
 [module.shoot]
 steps = 1200
 eval_every = 600
