@@ -31,14 +31,14 @@ def curves(settings, out: Path, path: Path) -> bool:
     """Success of shooting and policy change against primitives, for both learners and every
     run; ``False`` if no learner has a curve yet.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure of its own, not pyplot's: drawing here must not switch the caller's backend
+    # (a notebook's inline figures).
+    from matplotlib.figure import Figure
 
     from modsoccer.learning.runfolder import read_curve_csv
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2)
     drawn = False
     for method, colour in (("relearning", "tab:blue"), ("modular", "tab:orange")):
         for seed in range(settings.seeds):
@@ -55,7 +55,6 @@ def curves(settings, out: Path, path: Path) -> bool:
             axes[1].plot(x, change, color=colour, alpha=0.6, label=label)
             drawn = True
     if not drawn:
-        plt.close(fig)
         return False
     axes[0].set_ylabel("success of shooting (%), curve episodes")
     axes[1].set_ylabel("greedy policy changed since the last point (%)")
@@ -66,7 +65,6 @@ def curves(settings, out: Path, path: Path) -> bool:
     fig.suptitle("Learning curves of the coordinating learners, every run")
     fig.tight_layout()
     _save(fig, path)
-    plt.close(fig)
     return True
 
 
@@ -119,10 +117,9 @@ def fig7(settings, out: Path, path: Path, seed: int = 0) -> bool:
     """Fig. 7: the areas of run ``seed``'s modular learning over the field, for the four
     placements of :data:`PLACEMENTS`; ``False`` if that run has no areas yet.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure of its own, not pyplot's: drawing here must not switch the caller's backend
+    # (a notebook's inline figures).
+    from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     from modsoccer.experiments.jobs import AREAS
@@ -132,7 +129,8 @@ def fig7(settings, out: Path, path: Path, seed: int = 0) -> bool:
         return False
     with np.load(file) as data:
         area = data["area"]
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    fig = Figure(figsize=(11, 8))
+    axes = fig.subplots(2, 2)
     for ax, (title, place) in zip(axes.flat, PLACEMENTS.items(), strict=True):
         labels, extent = area_map(area, place["ball"], place["keeper"])
         image = np.ones((*labels.shape, 3))
@@ -154,7 +152,6 @@ def fig7(settings, out: Path, path: Path, seed: int = 0) -> bool:
     fig.suptitle(f"Areas of modular learning (run {seed}) for each car position facing the ball")
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     _save(fig, path)
-    plt.close(fig)
     return True
 
 
@@ -164,10 +161,9 @@ def fig8(settings, out: Path, path: Path) -> bool:
     """
     import json
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure of its own, not pyplot's: drawing here must not switch the caller's backend
+    # (a notebook's inline figures).
+    from matplotlib.figure import Figure
 
     from modsoccer.actions import ACTIONS
     from modsoccer.learning.checkpoint import load_checkpoint
@@ -184,7 +180,8 @@ def fig8(settings, out: Path, path: Path) -> bool:
             q = QTable.from_arrays(load_checkpoint(folder / "checkpoint.npz").arrays)
             e = max(found, key=lambda e: (sum(e["order"]), -e["steps"]))
             a = e["action"]
-            fig, ax = plt.subplots(figsize=(9, 4.5))
+            fig = Figure(figsize=(9, 4.5))
+            ax = fig.subplots()
             when, values = q.history(e["row"], a)
             ax.plot(when, values, color="k", lw=1.2, label=f"Q(s, {ACTIONS[a]}) before the split")
             for row in e["new_rows"]:
@@ -202,6 +199,5 @@ def fig8(settings, out: Path, path: Path) -> bool:
             ax.legend(fontsize="small")
             fig.tight_layout()
             _save(fig, path)
-            plt.close(fig)
             return True
     return False

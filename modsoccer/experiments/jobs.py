@@ -38,14 +38,17 @@ def _read(path: Path) -> dict | None:
 
 
 def _portable(runs: dict[str, str], out: str) -> dict[str, str]:
-    """Module run paths as written in a method's folder ``out``: relative where they lie in
-    the experiment (so that the folder can move), absolute otherwise (the shipped runs).
+    """Module run paths as written in a method's folder ``out``: relative to it (so that an
+    experiment's or a sweep's folder can move), but absolute for the runs the package ships.
     """
+    import modsoccer
+
+    package = Path(modsoccer.__file__).resolve().parent
     base = Path(out).resolve()
     return {
-        m: os.path.relpath(Path(p).resolve(), base)
-        if Path(p).resolve().is_relative_to(base.parent)
-        else str(Path(p).resolve())
+        m: str(Path(p).resolve())
+        if Path(p).resolve().is_relative_to(package)
+        else os.path.relpath(Path(p).resolve(), base)
         for m, p in runs.items()
     }
 

@@ -66,10 +66,23 @@ class ReproduceSettings:
         learner's, with hidden states on).
         """
         base, hidden = method.removesuffix("_hidden"), method.endswith("_hidden")
-        out = {**self.coordination, **self.method.get(base, {}), "method": base}
+        out = merge(merge(self.coordination, self.method.get(base, {})), {"method": base})
         if hidden:
-            out["hidden"] = {**out.get("hidden", {}), **self.hidden, "enabled": True}
+            out = merge(out, {"hidden": {**self.hidden, "enabled": True}})
         return out
+
+
+def merge(base: dict, changes: dict) -> dict:
+    """``base`` with ``changes`` applied, nested tables merged key by key (a method's
+    ``modular = {...}`` keeps the ``[coordination]`` table's other ``modular`` keys).
+    """
+    out = dict(base)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def load_preset(name_or_path: str) -> ReproduceSettings:

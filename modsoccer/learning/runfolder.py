@@ -202,17 +202,18 @@ def plot_curve(
     steps and against wall seconds (PNG); the final selection's re-evaluated candidates, when
     given, are marked on the score against steps.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure of its own, not pyplot's: drawing here must not switch the caller's backend
+    # (a notebook's inline figures).
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter
 
     from modsoccer.io.atomic import atomic_path
 
     data = np.array(curve, float)
     score = CURVE_NAMES.index("mean_steps_to_collision" if avoid else "success_pct")
     ret = CURVE_NAMES.index("mean_return")
-    fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharey="row")
+    fig = Figure(figsize=(9, 6))
+    axes = fig.subplots(2, 2, sharey="row")
     for col, (x, label) in enumerate(
         [(data[:, 0], "environment steps (primitives)"), (data[:, 1], "wall seconds")]
     ):
@@ -240,11 +241,10 @@ def plot_curve(
         )
         axes[0, 0].legend(fontsize="small")
     for ax in axes[:, 0]:  # primitives in thousands, so that tick labels do not collide
-        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
     axes[0, 0].set_ylabel("steps per collision" if avoid else "success of shooting (%)")
     axes[1, 0].set_ylabel("mean return")
     fig.suptitle(title)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
