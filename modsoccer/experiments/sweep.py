@@ -241,6 +241,14 @@ def load_config(name_or_path: str) -> SweepConfig:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as error:
         raise UsageError(f"{where} is not valid TOML: {error}") from None
+    # A reproduce preset's hidden states (the learners again, splitting) as a swept setting.
+    if raw.pop("hidden_states", False):
+        grid = raw.setdefault("grid", {})
+        grid["coordination.hidden.enabled"] = [False, True]
+    hidden = raw.pop("hidden", {})
+    if hidden:
+        coordination = raw.setdefault("coordination", {})
+        coordination["hidden"] = {**coordination.get("hidden", {}), **hidden}
     known = {f.name for f in dataclasses.fields(SweepConfig)}
     unknown = sorted(set(raw) - known)
     if unknown:
