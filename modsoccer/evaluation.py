@@ -15,6 +15,7 @@ What is counted:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -23,6 +24,8 @@ import numpy as np
 from modsoccer.macro import MacroEnv, MacroSettings
 
 Policy = Callable[[int], int]
+
+HALF_VIEW = math.radians(67.0) / 2  # half the car camera's horizontal field of view
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,7 @@ class EpisodeResult:
     first_collision: int | None
     collisions: int
     ret: float
+    collisions_unseen: int = 0  # collisions with the keeper outside the car camera's view
 
 
 def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> EpisodeResult:
@@ -48,7 +52,7 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
     begin = getattr(policy, "begin_episode", None)  # a policy with memory of the episode
     if begin is not None:
         begin()
-    primitives = collisions = 0
+    primitives = collisions = unseen = 0
     first = None
     ret = 0.0
     while True:
@@ -59,10 +63,11 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
             first = primitives + step.first_collision
         primitives += step.k
         collisions += step.collisions
+        unseen += sum(abs(b) > HALF_VIEW for b in step.collision_bearings)
         ret += step.reward
         s = step.state
         if step.last:
-            return EpisodeResult(primitives, step.scored, first, collisions, ret)
+            return EpisodeResult(primitives, step.scored, first, collisions, ret, unseen)
 
 
 def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
@@ -88,6 +93,12 @@ def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
             "collisions": collisions,
             "mean_steps_to_first_collision": float(np.mean(first)),
             "no_collision_pct": 100.0 * sum(r.first_collision is None for r in results) / n,
+            # Where the keeper hit from: outside the camera's 67 degrees, the car saw nothing.
+            "collisions_unseen_pct": (
+                100.0 * sum(r.collisions_unseen for r in results) / collisions
+                if collisions
+                else None
+            ),
         }
     return out
 

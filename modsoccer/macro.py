@@ -10,6 +10,7 @@ pushing against a wall).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -47,6 +48,9 @@ class MacroStep:
             as its reward counts them).
         first_collision: Index (from 0) of the primitive where the first collision began, or
             ``None``.
+        collision_bearings: Where the keeper was at each collision that began, as its bearing
+            from the car's heading, radians (privileged poses, for analysis: a collision the
+            car's camera could not see has ``|bearing|`` beyond half its field of view).
         last: The episode ended (goal, ball out, or time limit).
         discount: The environment's discount at the end (0 at a true terminal, 1 otherwise).
         percept: The last percept.
@@ -63,6 +67,7 @@ class MacroStep:
     discount: float
     percept: Percept
     timestep: dm_env.TimeStep
+    collision_bearings: tuple[float, ...] = ()
 
 
 class MacroEnv:
@@ -116,6 +121,7 @@ class MacroEnv:
         scored = False
         collisions = k = unchanged = 0
         first_collision = previous = None
+        bearings: list[float] = []
         while True:
             ts = self.env.step(action)
             k += 1
@@ -126,6 +132,7 @@ class MacroEnv:
                 collisions += 1
                 if first_collision is None:
                     first_collision = k - 1
+                bearings.append(_keeper_bearing(obs))
             percept = self.perceive(ts)
             state = self.space.encode(percept)
             if hook is not None:
@@ -152,4 +159,12 @@ class MacroEnv:
             discount=float(ts.discount),
             percept=percept,
             timestep=ts,
+            collision_bearings=tuple(bearings),
         )
+
+
+def _keeper_bearing(observation) -> float:
+    """The keeper's bearing from the car's heading, radians in [-pi, pi)."""
+    x, y, yaw = (float(v) for v in observation["car_pose"])
+    kx, ky = (float(v) for v in observation["keeper_pose"][:2])
+    return (math.atan2(ky - y, kx - x) - yaw + math.pi) % (2 * math.pi) - math.pi

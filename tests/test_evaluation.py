@@ -29,6 +29,7 @@ class Chain:
             scored=done,
             collisions=0,
             first_collision=None,
+            collision_bearings=(),
             reward=float(done),
             last=done,
             discount=0.0 if done else 1.0,
@@ -60,3 +61,20 @@ def test_steps_to_collision_is_primitives_per_collision_over_all_episodes():
 def test_no_collision_figures_without_a_keeper():
     m = summarise([EpisodeResult(30, True, None, 0, 1.0)], keeper=False)
     assert "mean_steps_to_collision" not in m and m["success_pct"] == 100.0
+
+
+def test_collisions_are_split_by_whether_the_camera_could_see_the_keeper():
+    from modsoccer.macro import _keeper_bearing
+
+    car = np.array([0.0, 0.0, np.pi / 2])  # at the origin, facing +y
+    ahead = {"car_pose": car, "keeper_pose": np.array([0.1, 1.0, 0.0])}
+    behind = {"car_pose": car, "keeper_pose": np.array([0.0, -0.5, 0.0])}
+    beside = {"car_pose": car, "keeper_pose": np.array([-0.5, 0.2, 0.0])}
+    assert abs(_keeper_bearing(ahead)) < np.radians(10)
+    assert abs(abs(_keeper_bearing(behind)) - np.pi) < 1e-9
+    # World direction atan2(0.2, -0.5) = 158 degrees, less the heading of 90: 68 to the left.
+    assert _keeper_bearing(beside) == pytest.approx(np.arctan2(0.2, -0.5) - np.pi / 2)
+    results = [EpisodeResult(100, False, 5, 3, -0.9, 2), EpisodeResult(50, True, None, 0, 1.0, 0)]
+    summary = summarise(results)
+    assert summary["collisions"] == 3 and summary["collisions_unseen_pct"] == pytest.approx(200 / 3)
+    assert summarise([EpisodeResult(10, True, None, 0, 1.0)])["collisions_unseen_pct"] is None
