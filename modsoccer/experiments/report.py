@@ -91,6 +91,10 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
         for (column, key), paper in zip(METRICS, PAPER_TABLE1[method], strict=True):
             mean, std = _mean_std([e[key] if e else None for e in evals[method]])
             row |= {column: mean, f"{column}_std": std, f"paper_{column}": paper}
+        # Ours alone: where the collisions came from (the camera sees 67 degrees ahead).
+        row["collisions_unseen_pct"] = _mean_std(
+            [e.get("collisions_unseen_pct") if e else None for e in evals[method]]
+        )[0]
         table1.append(row)
 
     table2 = []
@@ -294,8 +298,8 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
         "## Table 1",
         "",
         "| method | success of shooting (%) | paper | steps to collision | paper | "
-        "steps to shooting | paper |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "steps to shooting | paper | collisions unseen (%) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in table1:
         cells = []
@@ -303,7 +307,14 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
             std = r[f"{column}_std"]
             ours = _fmt(r[column]) + ("" if std is None else f" ± {_fmt(std)}")
             cells += [ours, _fmt(r[f"paper_{column}"])]
+        cells.append(_fmt(r.get("collisions_unseen_pct"), 0))
         lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Collisions unseen: the share of collisions whose keeper was outside the car camera's "
+        "67-degree view when they began (from the privileged poses): a collision the car could "
+        "not see coming, which no policy of these states can avoid but by chance or memory.",
+    ]
     lines += [
         "",
         "## Table 2: re-learning against modular learning",
