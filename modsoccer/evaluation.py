@@ -103,10 +103,19 @@ def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
     return out
 
 
-def evaluate_policy(macro: MacroEnv, policy: Policy, episodes: int) -> dict:
-    """Run ``episodes`` episodes and summarise them."""
+def evaluate_policy(
+    macro: MacroEnv, policy: Policy, episodes: int, occupancy: bool = False
+) -> dict:
+    """Run ``episodes`` episodes and summarise them. With ``occupancy``, a policy that counts
+    its decisions per state (``policy.visits``, as
+    :class:`~modsoccer.learning.greedy.GreedyPolicy` does) adds them under ``"visits"``.
+    """
     results = [run_episode(macro, policy) for _ in range(episodes)]
-    return summarise(results, keeper=macro.env.task.has_keeper)
+    out = summarise(results, keeper=macro.env.task.has_keeper)
+    visits = getattr(policy, "visits", None) if occupancy else None
+    if visits is not None:
+        out["visits"] = dict(visits)
+    return out
 
 
 def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int) -> np.ndarray:

@@ -207,7 +207,8 @@ class ModuleLearner(Learner):
         if self._eval_env is None:
             self._eval_env = self._env(seed)
         self._eval_env.env.random_state.seed(seed)
-        return evaluate_policy(self._eval_env, table_policy(q, self.hidden, context), episodes)
+        policy = table_policy(q, self.hidden, context)
+        return evaluate_policy(self._eval_env, policy, episodes, occupancy=True)
 
     def score(self, metrics: dict) -> float:
         """Success of shooting, or steps per collision for the avoider."""

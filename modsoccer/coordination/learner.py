@@ -114,7 +114,12 @@ class Evaluator:
         self._env = None
 
     def __call__(
-        self, table: np.ndarray | QTable, episodes: int, seed: int, context: dict | None = None
+        self,
+        table: np.ndarray | QTable,
+        episodes: int,
+        seed: int,
+        context: dict | None = None,
+        occupancy: bool = False,
     ) -> dict:
         """Table 1's metrics of the greedy policy of ``table`` on ``episodes`` of ``seed``
         (through the mapper in ``context`` for a table whose hidden states were split).
@@ -126,7 +131,8 @@ class Evaluator:
         self._env.env.random_state.seed(seed)
         if isinstance(table, np.ndarray):
             table = QTable.from_values(table)
-        return evaluate_policy(self._env, table_policy(table, context=context), episodes)
+        policy = table_policy(table, context=context)
+        return evaluate_policy(self._env, policy, episodes, occupancy)
 
 
 class CoordinationLearner(Learner):
@@ -184,7 +190,7 @@ class CoordinationLearner(Learner):
     ) -> dict:
         if context is None and self.hidden is not None:
             context = self.snapshot()
-        return self._evaluate(q, episodes, seed, context)
+        return self._evaluate(q, episodes, seed, context, occupancy=True)
 
     def grew(self, splits: list[dict]) -> None:
         """A split row's sub-states learn where it did (its area is theirs)."""

@@ -253,6 +253,11 @@ class MappedGreedyPolicy:
         self.greedy = GreedyPolicy(q, seed)
         self._action: int | None = None
 
+    @property
+    def visits(self) -> dict[int, int]:
+        """Decisions made in each row."""
+        return self.greedy.visits
+
     def begin_episode(self) -> None:
         """Forget the history (called by the evaluation at each episode start)."""
         self.mapper.reset()

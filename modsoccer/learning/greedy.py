@@ -63,6 +63,7 @@ class GreedyPolicy:
         self._state: int | None = None
         self._action: int | None = None
         self._unchanged = UnchangedActions(self._values().shape[1])
+        self.visits: dict[int, int] = {}  # decisions made in each state (the policy's occupancy)
 
     def _values(self) -> np.ndarray:
         values = getattr(self.table, "values", self.table)
@@ -79,6 +80,7 @@ class GreedyPolicy:
             self._unchanged.observe(self._state, self._action, s)
         action = greedy_action(self._unchanged.mask(self._values()[s]), self.rng)
         self._state, self._action = s, action
+        self.visits[s] = self.visits.get(s, 0) + 1
         return action
 
 

@@ -388,6 +388,7 @@ class LearningLoop:
     # ------------------------------------------------------------------ evaluation
     def _curve_point(self) -> None:
         m = self.learner.evaluate(self.q, self.settings.eval_episodes, self.seeds.eval)
+        occupancy = m.pop("visits", None)
         self.curve.append(
             [
                 self.steps,
@@ -399,7 +400,7 @@ class LearningLoop:
                 _nan(m["mean_steps_to_shoot"]),
                 _nan(m.get("mean_steps_to_collision")),
                 100.0 * float(np.mean(self.recent)) if self.recent else np.nan,
-                self._policy_change(),
+                self._policy_change(occupancy),
             ]
         )
         score = self.learner.score(m)
@@ -411,18 +412,26 @@ class LearningLoop:
             self.candidates = ranked[: self.settings.select_candidates]
         crash_point("curve")
 
-    def _policy_change(self) -> float:
-        """How much of the greedy policy changed since the last curve point: the share of
-        updates (each state weighted by its visits so far) made in states whose greedy action
-        is now another, in percent; NaN at the first point. The learning curve's measure of
-        convergence, independent of the evaluation episodes' luck.
+    def _policy_change(self, occupancy: dict[int, int] | None = None) -> float:
+        """How much of the greedy policy changed since the last curve point: the share of the
+        curve evaluation's decisions (``occupancy``: decisions per state of the greedy policy
+        just evaluated) made in states whose greedy action is another than at the last point,
+        in percent; NaN at the first point. It measures the policy as it acts, so that states
+        the policy never visits, however often their values move, do not hold convergence
+        back. Without an occupancy, states count by their training updates.
         """
         greedy = self.q.values.argmax(axis=1)
         last, self._last_greedy = self._last_greedy, greedy
         if last is None:
             return np.nan
         n = min(len(last), len(greedy))  # a table grown by splitting states: the old part
-        weights = self.q.visits[:n].sum(axis=1)
+        if occupancy:
+            weights = np.zeros(n)
+            for s, count in occupancy.items():
+                if s < n:
+                    weights[s] = count
+        else:
+            weights = self.q.visits[:n].sum(axis=1)
         if not weights.sum():
             return 0.0
         return 100.0 * float(weights[greedy[:n] != last[:n]].sum() / weights.sum())
