@@ -26,7 +26,7 @@ from modsoccer.learning.checkpoint import load_checkpoint
 
 # What differs between two equal runs: wall-clock times (keys ending in "seconds", and these).
 TIME_KEYS = frozenset({"convergence_s", "convergence_s_std"})
-TIME_ARRAYS = frozenset({"loop/times", "loop/curve_wall"})
+TIME_ARRAYS = frozenset({"loop/times", "loop/curve_wall", "hidden/seconds"})
 
 
 def modsoccer(args: Sequence[str], crash_at: str | None = None, timeout: float = 300):

@@ -171,7 +171,7 @@ def _hidden_comparison(evals: dict, out: Path, seeds: int) -> dict:
     """
     from modsoccer.actions import ACTIONS
 
-    comparison, table3 = [], []
+    comparison, table3, detection = [], [], []
     for method in ("relearning", "modular"):
         twin = f"{method}_hidden"
         if twin not in evals:
@@ -187,6 +187,14 @@ def _hidden_comparison(evals: dict, out: Path, seeds: int) -> dict:
             if not run_json.is_file():
                 continue
             record = json.loads(run_json.read_text())
+            detection.append(
+                {
+                    "seed": seed,
+                    "method": twin,
+                    "cpu_s": record.get("detection_cpu_seconds"),
+                    "rows": record.get("rows"),
+                }
+            )
             for e in record.get("hidden_states", []):
                 table3.append(
                     {
@@ -200,7 +208,7 @@ def _hidden_comparison(evals: dict, out: Path, seeds: int) -> dict:
                         "sub_states": len(e["new_rows"]),
                     }
                 )
-    return {"comparison": comparison, "table3": table3}
+    return {"comparison": comparison, "table3": table3, "detection": detection}
 
 
 def _hidden_markdown(hidden: dict) -> str:
@@ -249,6 +257,11 @@ def _hidden_markdown(hidden: dict) -> str:
             f"({r['p']}, {r['q']}) | {r['sub_states']} |"
         )
     lines += ["", "Fig. 8 (if a run split a state): `fig8.png`.", ""]
+    for d in hidden["detection"]:
+        lines.append(
+            f"- run {d['seed']}, {d['method']}: detection took {d['cpu_s']} CPU seconds over the "
+            f"run (fast estimator); the table ended with {d['rows']} rows."
+        )
     return "\n".join(lines) + "\n"
 
 

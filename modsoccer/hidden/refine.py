@@ -12,6 +12,7 @@ each row found hidden is split into ``(s_prev, a_prev, s)`` tuples
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -95,6 +96,7 @@ class HiddenStates:
         self.since = 0
         self.next_settle = round(settings.detect_every * settings.settle) or None
         self.found: list[dict] = []  # every split: when, which row, its order, its words
+        self.detection_seconds = 0.0  # CPU seconds the detector took, all detections
 
     # ------------------------------------------------------------------ acting
     def start(self, state: int) -> int:
@@ -137,12 +139,11 @@ class HiddenStates:
         if steps < self.next_detection:
             return []
         self.next_detection = (steps // s.detect_every + 1) * s.detect_every
+        begin = time.process_time()
+        found = detect_hidden(q, s.detection, self.mapper.live_states(), since=self.since)
+        self.detection_seconds += time.process_time() - begin
         candidates = sorted(
-            (
-                h
-                for h in detect_hidden(q, s.detection, self.mapper.live_states(), since=self.since)
-                if self.mapper.can_split(h.state)
-            ),
+            (h for h in found if self.mapper.can_split(h.state)),
             key=lambda h: (-sum(h.order), h.state),
         )
         split = []
@@ -184,6 +185,7 @@ class HiddenStates:
             **self.mapper.to_arrays("hidden/mapper"),
             "hidden/next_detection": np.int64(self.next_detection),
             "hidden/since": np.array([self.since, self.next_settle or -1], np.int64),
+            "hidden/seconds": np.array([self.detection_seconds]),
             "hidden/found": found,
             "hidden/found_words": np.frombuffer(
                 "\n".join(e["state"] for e in self.found).encode(), dtype=np.uint8
@@ -198,6 +200,7 @@ class HiddenStates:
         self.mapper = SuffixTreeMapper.from_arrays(arrays, "hidden/mapper")
         self.next_detection = int(arrays["hidden/next_detection"])
         self.since, next_settle = (int(v) for v in arrays["hidden/since"])
+        self.detection_seconds = float(arrays["hidden/seconds"][0])
         self.next_settle = None if next_settle < 0 else next_settle
         words = arrays["hidden/found_words"].tobytes().decode().split("\n")
         rows, i = arrays["hidden/found_rows"].tolist(), 0

@@ -567,7 +567,11 @@ class LearningLoop:
             "selection": self.selection,
             "selection_seconds": self.selection_seconds,
             **(
-                {"hidden_states": self.learner.hidden.found, "rows": self.q.n_states}
+                {
+                    "hidden_states": self.learner.hidden.found,
+                    "rows": self.q.n_states,
+                    "detection_cpu_seconds": round(self.learner.hidden.detection_seconds, 3),
+                }
                 if self.learner.hidden is not None
                 else {}
             ),
