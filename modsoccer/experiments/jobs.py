@@ -152,9 +152,11 @@ def learn_method(
     eval_seed: int,
     episodes: int,
     out: str,
+    which: str = "last",
 ) -> dict:
-    """Learn a coordinator (re-learning or modular learning) in ``out``, then evaluate its best
-    table on held-out episodes (``out/evaluation.json``).
+    """Learn a coordinator (re-learning or modular learning) in ``out``, then evaluate its
+    ``which`` table (``last``: what learning ended with; ``best``: the best curve point's) on
+    held-out episodes (``out/evaluation.json``).
     """
     from modsoccer.coordination import Evaluator, build, learning_loop
     from modsoccer.coordination.modular import measure_border_discount
@@ -197,7 +199,7 @@ def learn_method(
     if (out_dir / CHECKPOINT).exists():
         loop.restore()
     last = loop.run(progress=False)
-    run = load_run(out_dir, "best")
+    run = load_run(out_dir, which)
     metrics = Evaluator(s.perception, s.episode_seconds, s.macro)(
         run.q, episodes, eval_seed, run.context
     )
@@ -207,7 +209,8 @@ def learn_method(
         "modules": _portable({"shoot": shoot_run, "avoid": avoid_run}, out),
         "settings": settings,
         "eval_seed": eval_seed,
-        "best_steps": run.record["q_steps"],
+        "table": which,
+        "table_steps": run.record["q_steps"],
         "states_learned": int(coordinator.learns().sum()),
         "states_total": modules.n_states,
         "learned_steps": last["env_steps"],

@@ -39,6 +39,10 @@ class ReproduceSettings:
             and splitting (``relearning_hidden``, ``modular_hidden``), for Table 3 and Fig. 8
             and the comparison with the plain learners.
         hidden: ``HiddenStateSettings`` overrides of those runs (``enabled`` is implied).
+        learner_table: The learners' table that is evaluated: ``last`` (what learning ended
+            with) or ``best`` (the best curve point's). ``last``: a best curve point is picked
+            on 40 noisy episodes, and was often the table learning started from (quick preset,
+            both runs of modular learning), which says nothing of learning.
     """
 
     name: str = "custom"
@@ -52,12 +56,15 @@ class ReproduceSettings:
     method: dict[str, dict] = field(default_factory=dict)
     hidden_states: bool = False
     hidden: dict[str, Any] = field(default_factory=dict)
+    learner_table: str = "last"
 
     def __post_init__(self) -> None:
         if self.seeds < 1:
             raise UsageError(f"seeds must be at least 1, got {self.seeds}")
         if self.modules not in ("shipped", "train"):
             raise UsageError(f"modules must be shipped or train, got {self.modules!r}")
+        if self.learner_table not in ("last", "best"):
+            raise UsageError(f"learner_table must be last or best, got {self.learner_table!r}")
         if self.eval_episodes < 1:
             raise UsageError(f"eval_episodes must be positive, got {self.eval_episodes}")
 

@@ -99,18 +99,27 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
 
     table2 = []
     for method in ("relearning", "modular"):
-        conv_steps, conv_s, learned, total = [], [], [], []
+        conv_steps, conv_s, learned, total, budget, last_change = [], [], [], [], [], []
         for seed in seeds:
             e = evals[method][seed]
             folder = out / f"seed{seed}" / method
             if e is None or not (folder / "curve.csv").is_file():
                 continue
-            point = convergence(read_curve_csv(folder / "curve.csv"), settings.convergence_tol_pct)
+            curve = read_curve_csv(folder / "curve.csv")
+            point = convergence(curve, settings.convergence_tol_pct)
+            budget.append(curve[-1]["env_steps"])
+            last_change.append(curve[-1]["policy_change_pct"])
             conv_steps.append(point["env_steps"] if point else None)
             conv_s.append(point["wall_seconds"] if point else None)
             learned.append(e["states_learned"])
             total.append(e["states_total"])
-        row = {"method": method, "runs": len(learned)}
+        row = {
+            "method": method,
+            "runs": len(learned),
+            "converged_runs": sum(c is not None for c in conv_steps),
+            "learned_steps": _mean_std(budget)[0],
+            "last_policy_change_pct": _mean_std(last_change)[0],
+        }
         for column, values in (
             ("convergence_steps", conv_steps),
             ("convergence_s", conv_s),
@@ -344,6 +353,19 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
         "| --- | --- | --- | --- | --- |",
     ]
     rl, md = table2
+
+    def converged(r, column):
+        if r.get("converged_runs"):
+            text = _fmt(r.get(column), 0)
+            return (
+                text
+                if r["converged_runs"] == r["runs"]
+                else f"{text} ({r['converged_runs']} of {r['runs']} runs)"
+            )
+        if column == "convergence_steps" and r.get("learned_steps"):
+            return f"not within {r['learned_steps']:,.0f}"
+        return "–"
+
     for label, column, paper_key in (
         ("convergence (primitives)", "convergence_steps", "paper_convergence"),
         ("convergence (wall s)", "convergence_s", None),
@@ -354,11 +376,18 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
     ):
         cells = []
         for r in (rl, md):
-            cells += [_fmt(r.get(column), 0), _fmt(r.get(paper_key), 1) if paper_key else ""]
+            ours = (
+                converged(r, column) if column.startswith("convergence") else _fmt(r.get(column), 0)
+            )
+            cells += [ours, _fmt(r.get(paper_key), 1) if paper_key else ""]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    if rl.get("convergence_steps") and md.get("convergence_steps"):
-        ratio = rl["convergence_steps"] / md["convergence_steps"]
-        lines += ["", f"Re-learning takes {ratio:.1f}x as long to converge (the paper: 5.6x)."]
+    lines += [
+        "",
+        "Greedy policy change at the last curve point: "
+        + ", ".join(f"{r['method']} {_fmt(r.get('last_policy_change_pct'))} %" for r in (rl, md))
+        + ".",
+    ]
+    lines += ["", _convergence_sentence(rl, md)]
     if rl.get("states_total"):
         share = 100 * (md.get("states_learned") or 0) / rl["states_total"]
         lines += [f"Modular learning learns in {share:.1f} % of the states (the paper: 3.5 %)."]
@@ -376,6 +405,24 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
     if failed:
         lines += ["", "## Failed runs", "", *[f"- {name}" for name in failed]]
     return "\n".join(lines) + "\n"
+
+
+def _convergence_sentence(rl: dict, md: dict) -> str:
+    """Re-learning's convergence against modular learning's, in words (the paper: 5.6x)."""
+    r, m = rl.get("convergence_steps"), md.get("convergence_steps")
+    if r is None and m is None:
+        return "Neither learner converged within its budget by this rule."
+    if m is None:
+        return "Modular learning did not converge within its budget; re-learning did."
+    when = "at its first curve point" if m == 0 else f"after {m:,.0f} primitives"
+    if r is None:
+        return (
+            f"Modular learning converged {when}; re-learning had not converged within "
+            f"{rl.get('learned_steps') or 0:,.0f} primitives (the paper: 5.6x as long)."
+        )
+    if m == 0:
+        return f"Modular learning converged {when}, re-learning after {r:,.0f} primitives."
+    return f"Re-learning takes {r / m:.1f}x as long to converge (the paper: 5.6x)."
 
 
 def _orderings(table1: list[dict]) -> list[str]:

@@ -87,6 +87,7 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
                 "settings": settings.method_settings(method),
                 "seed": seed,
                 "out": str(where / method),
+                "which": settings.learner_table,
             }
             jobs.append(Job(f"seed{seed}/{method}", f"{JOBS}:learn_method", kwargs, tuple(after)))
     return jobs

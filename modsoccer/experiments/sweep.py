@@ -107,6 +107,8 @@ class SweepConfig:
             every module is trained here.
         eval_episodes: Held-out greedy episodes of a coordinator run.
         eval_seed: Their seed is ``eval_seed + run seed`` (as in ``modsoccer reproduce``).
+        learner_table: The learners' table evaluated, ``last`` or ``best`` (as in
+            ``modsoccer reproduce``).
         convergence_tol_pct: A learner has converged from the first curve point after which
             its greedy policy never changes by more than this (``convergence_steps``).
         module: Base ``TrainSettings`` overrides per module.
@@ -125,6 +127,7 @@ class SweepConfig:
     eval_episodes: int = 100
     eval_seed: int = 900_000
     convergence_tol_pct: float = 2.0
+    learner_table: str = "last"
     module: dict[str, dict] = field(default_factory=dict)
     coordination: dict[str, Any] = field(default_factory=dict)
     method: dict[str, dict] = field(default_factory=dict)
@@ -485,7 +488,8 @@ def plan(config: SweepConfig, out: str | Path) -> Plan:
                     "out": str(out / name),
                 }
                 if method in LEARNING:
-                    add_job(Job(name, f"{JOBS}:learn_method", {**kwargs, "seed": seed}, (*after,)))
+                    learn = {**kwargs, "seed": seed, "which": config.learner_table}
+                    add_job(Job(name, f"{JOBS}:learn_method", learn, (*after,)))
                     runs[name] = Run(name, method, seed, setting, mine, name)
                     continue
                 # The fixed methods of one seed and one pair of modules share one job: they
