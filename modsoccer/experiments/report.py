@@ -342,8 +342,9 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
         "## Table 2: re-learning against modular learning",
         "",
         "Convergence: the first curve point after which the greedy policy never changes by "
-        f"more than {settings.convergence_tol_pct} % (visit-weighted share of states whose "
-        "greedy action changed since the previous curve point), the same rule for both. "
+        f"more than {settings.convergence_tol_pct} % (the share of the curve evaluation's "
+        "greedy decisions made in states whose greedy action changed since the previous curve "
+        "point), the same rule for both. "
         "States learned: the composite states a method learns in (re-learning: all of them; "
         "modular learning: its re-learning area). The paper's composite space has 11,132 "
         "states (its shooting space has line states too); ours has 3,509 (319 shooting x 11 "
