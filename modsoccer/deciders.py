@@ -37,18 +37,26 @@ def coordinator_decider(run_dir: Path, which: str, method: str) -> TableDecider:
     from modsoccer.experiments.jobs import load_coordinator
 
     folder = run_dir if (run_dir / "evaluation.json").is_file() else run_dir / method
-    coordinator, table, settings = load_coordinator(folder, which)
+    coordinator, table, settings, mapper = load_coordinator(folder, which)
     if coordinator.name != method:
         raise UsageError(f"{folder} holds {coordinator.name}, not {method}")
-    return TableDecider(
-        name=method,
-        space=coordinator.modules.space,
-        table=table,
-        rows=lambda s: coordinator.values(s, table),
-        perception=settings.perception,
-        macro=settings.macro,
-        seconds=settings.episode_seconds,
-        record={"run": str(folder), "which": which, "method": method},
+    options = {
+        "name": method,
+        "space": coordinator.modules.space,
+        "table": table,
+        "perception": settings.perception,
+        "macro": settings.macro,
+        "seconds": settings.episode_seconds,
+        "record": {"run": str(folder), "which": which, "method": method},
+    }
+    if mapper is None:
+        return TableDecider(rows=lambda s: coordinator.values(s, table), **options)
+    from modsoccer.hidden.refine import base_states
+
+    base = base_states(mapper)
+    # A split row is named by its observed state's module rows and its own values.
+    return MappedTableDecider(
+        mapper, rows=lambda row: coordinator.values(int(base[row]), table), **options
     )
 
 
@@ -117,6 +125,48 @@ class TableDecider:
 
     def values(self, state: int) -> dict[str, np.ndarray]:  # noqa: D102
         return {k: np.array(v, dtype=float) for k, v in self._rows(state).items()}
+
+
+class MappedTableDecider(TableDecider):
+    """A greedy decider over a table whose hidden states were split: each decision's row is
+    found through the run's suffix tree (:class:`modsoccer.hidden.refine.MappedGreedyPolicy`),
+    as the learner's evaluation finds it. ``rows`` and :meth:`values` take that row.
+
+    Args:
+        mapper: The table's mapper (``SuffixTreeMapper``), saved with it.
+        **kwargs: As :class:`TableDecider`.
+    """
+
+    def __init__(self, mapper, **kwargs) -> None:
+        from modsoccer.hidden.refine import MappedGreedyPolicy
+        from modsoccer.learning.qtable import QTable
+
+        table = kwargs["table"]
+        space = kwargs["space"]
+        if mapper.n_base != space.n or mapper.n_rows != table.shape[0]:
+            raise UsageError(
+                f"a mapper of {mapper.n_base} states and {mapper.n_rows} rows for a space of "
+                f"{space.n} states and a table of {table.shape[0]} rows"
+            )
+        # The base check of TableDecider is on the observed states: give it a view of them.
+        super().__init__(**{**kwargs, "table": table[: space.n]})
+        self.table = table
+        self._rows_of = kwargs.get("rows") or (lambda row: {"q": table[row]})
+        self._mapped = MappedGreedyPolicy(QTable.from_values(table), mapper)
+        self._row = 0
+
+    def reset(self) -> None:
+        """A new episode: the history the rows are found from starts again."""
+        self._mapped.begin_episode()
+
+    def act(self, state: int) -> int:  # noqa: D102
+        action = int(self._mapped(state))
+        self._row = self._mapped.row
+        return action
+
+    def values(self, state: int) -> dict[str, np.ndarray]:
+        """The named rows of the row this decision was made in."""
+        return {k: np.array(v, dtype=float) for k, v in self._rows_of(self._row).items()}
 
 
 def module_decider(run_dir: str | Path, which: str = "best") -> TableDecider:

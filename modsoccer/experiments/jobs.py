@@ -223,8 +223,8 @@ def learn_method(
 
 def load_coordinator(method_dir: str | Path, which: str = "best"):
     """A coordinator of a reproduce run (``DIR/seed<S>/<method>``), as it acts: the
-    coordinator, the table its greedy policy acts on (a learner's ``best`` or ``last`` one) and
-    its settings.
+    coordinator, the table its greedy policy acts on (a learner's ``best`` or ``last`` one),
+    its settings, and the mapper of a table whose hidden states were split (else ``None``).
     """
     from modsoccer.coordination import build
     from modsoccer.learning.runfolder import load_run
@@ -238,10 +238,15 @@ def load_coordinator(method_dir: str | Path, which: str = "best"):
     runs = {m: method_dir / p for m, p in result["modules"].items()}  # absolute paths stay
     modules = _modules(str(runs["shoot"]), str(runs["avoid"]))
     coordinator = build(method, modules, s)
-    table = coordinator.table()
+    table, mapper = coordinator.table(), None
     if coordinator.learns_online:
-        table = load_run(method_dir, which).q.values
-    return coordinator, table, s
+        run = load_run(method_dir, which)
+        table = run.q.values
+        if run.context:
+            from modsoccer.hidden.suffix import SuffixTreeMapper
+
+            mapper = SuffixTreeMapper.from_arrays(run.context, "mapper")
+    return coordinator, table, s, mapper
 
 
 def check_run_folder(path: str, module: str) -> None:

@@ -117,11 +117,7 @@ class HiddenStates:
 
     def base_states(self) -> np.ndarray:
         """The observed state each row stands for (a tuple's latest state), ``(n_rows,)``."""
-        arrays = self.mapper.to_arrays("m")
-        parent, node = arrays["m/node_parent"], arrays["m/row_node"].copy()
-        while (parent[node] >= 0).any():
-            node = np.where(parent[node] >= 0, parent[node], node)
-        return node
+        return base_states(self.mapper)
 
     def describe(self, row: int) -> str:
         """A row in words: its state, and for a tuple the steps that led to it."""
@@ -225,6 +221,15 @@ class HiddenStates:
             i += 1 + n
 
 
+def base_states(mapper: SuffixTreeMapper) -> np.ndarray:
+    """The observed state each of ``mapper``'s rows stands for (a tuple's latest state)."""
+    arrays = mapper.to_arrays("m")
+    parent, node = arrays["m/node_parent"], arrays["m/row_node"].copy()
+    while (parent[node] >= 0).any():  # walk each row's node up to its root, the state itself
+        node = np.where(parent[node] >= 0, parent[node], node)
+    return node
+
+
 def table_policy(
     q: QTable, hidden: HiddenStates | None = None, context: dict[str, np.ndarray] | None = None
 ):
@@ -255,6 +260,7 @@ class MappedGreedyPolicy:
         self.mapper = mapper
         self.greedy = GreedyPolicy(q, seed)
         self._action: int | None = None
+        self.row: int | None = None  # the row of the last decision
 
     @property
     def visits(self) -> dict[int, int]:
@@ -268,6 +274,6 @@ class MappedGreedyPolicy:
 
     def __call__(self, state: int) -> int:
         """The action for the observed ``state``."""
-        row = self.mapper.observe(state, self._action)
-        self._action = self.greedy(row)
+        self.row = self.mapper.observe(state, self._action)
+        self._action = self.greedy(self.row)
         return self._action
