@@ -334,7 +334,8 @@ class LearningLoop:
     def run(self, progress: bool = True) -> dict:
         """Learn until the budget, then select; return the last curve point.
 
-        A finished run (restored from its checkpoint) only rewrites its outputs.
+        A finished run (restored from its checkpoint, its folder complete) is not redone and
+        nothing is written; one whose last save a kill interrupted writes its outputs again.
         """
         from tqdm import tqdm
 
