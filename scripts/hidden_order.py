@@ -29,19 +29,11 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from modsoccer.hidden import DetectionSettings, fit_orders, simulate_arma
+from modsoccer.hidden.arma import KNOWN_PROCESSES as PROCESSES
 from modsoccer.hidden.arma import fast_variances, statsmodels_variances
 from modsoccer.hidden.detection import prepare_series
 from modsoccer.hidden.order import CRITERIA, choose_order
 from modsoccer.learning.qtable import QTable
-
-PROCESSES = {
-    "white": ([], []),
-    "ar1": ([-0.6], []),
-    "ar2": ([-0.75, 0.5], []),
-    "ma1": ([], [0.6]),
-    "arma11": ([-0.6], [0.4]),
-    "arma21": ([-0.75, 0.5], [0.4]),
-}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -9,16 +9,8 @@ from threadpoolctl import threadpool_limits
 from modsoccer.errors import UsageError
 from modsoccer.hidden import choose_order, paper_aic, select_order, simulate_arma
 from modsoccer.hidden._arma_kernels import is_stable
+from modsoccer.hidden.arma import KNOWN_PROCESSES as PROCESSES
 from modsoccer.hidden.arma import fast_variances, minimum_length, statsmodels_variances
-
-PROCESSES = {
-    "white": ([], []),
-    "ar1": ([-0.6], []),
-    "ar2": ([-0.75, 0.5], []),
-    "ma1": ([], [0.6]),
-    "arma11": ([-0.6], [0.4]),
-    "arma21": ([-0.75, 0.5], [0.4]),
-}
 
 
 def test_paper_aic_is_eq_11_worked_by_hand():

@@ -36,6 +36,19 @@ from modsoccer.hidden import _arma_kernels
 _REFINE_STEPS = 5
 
 
+# The synthetic processes of known order the estimators are checked on (the white
+# noise, AR(1), AR(2), MA(1), ARMA(1,1), ARMA(2,1)): name -> (AR, MA) coefficients in the
+# paper's signs, all stationary and invertible.
+KNOWN_PROCESSES: dict[str, tuple[list[float], list[float]]] = {
+    "white": ([], []),
+    "ar1": ([-0.6], []),
+    "ar2": ([-0.75, 0.5], []),
+    "ma1": ([], [0.6]),
+    "arma11": ([-0.6], [0.4]),
+    "arma21": ([-0.75, 0.5], [0.4]),
+}
+
+
 def simulate_arma(
     ar: ArrayLike,
     ma: ArrayLike,
