@@ -3,7 +3,9 @@
 Phase 1, agreement: synthetic series of known order (white noise, AR(1), AR(2), MA(1),
 ARMA(1,1), ARMA(2,1); 200 points), every ``ARMA(p, q)`` with ``p, q <= P`` fitted by both
 estimators; for each criterion, how often they pick the same order and how often each picks
-the true one.
+the true one. With ``--restarts K``, statsmodels also fits each order from K random starts,
+the nested orders' fits and white noise, keeping the highest likelihood: how often its
+own-start pick agrees with that one says how well the reference itself is determined.
 
 Phase 2, false positives: on white-noise series (fast estimator), how often each criterion
 gives an order ``p + q >= k`` for ``k = 1, 2, 3``, the thresholds a detector may use.
@@ -16,6 +18,7 @@ Times are CPU seconds of this process (``time.process_time``), one core, so that
 work on the machine does not inflate them.
 
     .venv/bin/python scripts/hidden_order.py --series 50 --json
+    .venv/bin/python scripts/hidden_order.py --series 10 --restarts 6 --white 0 --no-speed
 """
 
 from __future__ import annotations
@@ -48,6 +51,10 @@ class Args:
     """Points a series."""
     max_order: int = 3
     """``P``."""
+    restarts: int = 0
+    """Phase 1 also fits statsmodels from this many random starts (and the nested fits and
+    white noise), keeping the highest likelihood, and reports how often its own-start pick
+    agrees with that one: how well the reference itself is determined."""
     seed: int = 2024
     """Seed of every draw."""
     speed: bool = True
@@ -75,7 +82,8 @@ def hit_rate(picked: list, truth: list) -> float:
 
 def agreement(args: Args, rng: np.random.Generator) -> dict:
     """Phase 1."""
-    picks = {c: {"fast": [], "statsmodels": []} for c in CRITERIA}
+    paths = ["fast", "statsmodels"] + (["statsmodels_restarts"] if args.restarts else [])
+    picks = {c: {path: [] for path in paths} for c in CRITERIA}
     truth, names = [], []
     seconds = {"fast": 0.0, "statsmodels": 0.0}
     unconverged = 0
@@ -91,9 +99,15 @@ def agreement(args: Args, rng: np.random.Generator) -> dict:
                 reference, n_ref, bad = statsmodels_variances(x, args.max_order)
             seconds["statsmodels"] += time.process_time() - start
             unconverged += bad
+            grids = {"fast": (fast, n_fast), "statsmodels": (reference, n_ref)}
+            if args.restarts:
+                restarted, n_restarted, _ = statsmodels_variances(
+                    x, args.max_order, restarts=args.restarts, seed=len(truth)
+                )
+                grids["statsmodels_restarts"] = (restarted, n_restarted)
             for criterion in CRITERIA:
-                picks[criterion]["fast"].append(choose_order(fast, n_fast, criterion))
-                picks[criterion]["statsmodels"].append(choose_order(reference, n_ref, criterion))
+                for path, (grid, n) in grids.items():
+                    picks[criterion][path].append(choose_order(grid, n, criterion))
             truth.append((len(ar), len(ma)))
             names.append(name)
     names = np.asarray(names)
@@ -105,9 +119,14 @@ def agreement(args: Args, rng: np.random.Generator) -> dict:
             "agreement_by_process": {
                 p: round(float(same[names == p].mean()), 2) for p in PROCESSES
             },
-            "true_order_fast": hit_rate(by["fast"], truth),
-            "true_order_statsmodels": hit_rate(by["statsmodels"], truth),
+            **{f"true_order_{path}": hit_rate(by[path], truth) for path in paths},
         }
+        if args.restarts:
+            restarted = by["statsmodels_restarts"]
+            for path in ("fast", "statsmodels"):
+                out[criterion][f"agreement_{path}_with_statsmodels_restarts"] = hit_rate(
+                    by[path], restarted
+                )
     fits = len(truth) * ((args.max_order + 1) ** 2 - 1)
     return {
         "series": len(truth),

@@ -64,6 +64,22 @@ def test_fast_and_statsmodels_pick_the_same_order():
     assert same["lrt"] / total >= 0.9
 
 
+def test_restarts_find_the_likelihood_maximum_statsmodels_own_start_misses():
+    # White noise whose ARMA(2, 1) likelihood has two maxima: statsmodels' own start climbs the
+    # lower one (mean squared error 1.152), a start from ARMA(1, 1) padded with a zero reaches
+    # the higher (1.113). Orders whose own start is already best are unchanged.
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        x = simulate_arma([], [], 200, rng)
+    x -= x.mean()
+    own, n, _ = statsmodels_variances(x, 2)
+    restarted, n_restarted, _ = statsmodels_variances(x, 2, restarts=2)
+    assert n == n_restarted == 198
+    assert restarted[2, 1] < 0.98 * own[2, 1]
+    assert np.all(restarted <= own * (1 + 1e-6))
+    assert restarted[2, 2] == pytest.approx(own[2, 2], rel=1e-6)
+
+
 @pytest.mark.parametrize(
     ("ar", "ma", "order"),
     [([], [], (0, 0)), ([-0.6], [], (1, 0)), ([], [0.7], (0, 1)), ([-0.75, 0.5], [], (2, 0))],

@@ -122,13 +122,15 @@ def fast_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int]:
 
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
-    grid = _arma_kernels.variance_grid(
+    grid, _, _ = _arma_kernels.variance_grid(
         x, int(max_order), long_ar_order(x.size, max_order), _REFINE_STEPS
     )
     return grid, int(x.size - max_order)
 
 
-def statsmodels_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int, int]:
+def statsmodels_variances(
+    x: ArrayLike, max_order: int, *, restarts: int = 0, seed: int = 0
+) -> tuple[np.ndarray, int, int]:
     """Mean squared prediction error of every ARMA(p, q), fitted by exact Gaussian MLE.
 
     statsmodels' ``ARIMA(order=(p, 0, q), trend="n")`` (state space, Kalman filter, kept
@@ -137,13 +139,21 @@ def statsmodels_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int
     (``mle_retvals["converged"]``; about 6 % at ``P = 3``) is refitted with up to 1000
     iterations. statsmodels' warnings are kept in: the flag is read instead.
 
+    The likelihood of an over-fitted ARMA has several local maxima, and which one the
+    optimiser climbs decides the paper's AIC among near-tied orders. ``restarts`` measures
+    that: each order is also fitted from the two nested orders' fits padded with a zero, from
+    white noise, and from ``restarts`` random stationary and invertible points, and the fit of
+    the highest likelihood is kept.
+
     Args:
         x: The demeaned series.
         max_order: ``P``.
+        restarts: Random starts beside statsmodels' own; 0 fits from statsmodels' own only.
+        seed: Seed of the random starts.
 
     Returns:
         ``(variances, n, unconverged)``: the ``(P + 1, P + 1)`` grid, ``n = len(x) - P``, and
-        how many fits still did not converge after the refit.
+        how many kept fits still did not converge after the refit.
 
     """
     from statsmodels.tsa.arima.model import ARIMA  # noqa: PLC0415 - 1 s import, rarely needed
@@ -151,6 +161,8 @@ def statsmodels_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int
     x = np.asarray(x, dtype=np.float64)
     variances = np.empty((max_order + 1, max_order + 1))
     variances[0, 0] = float(np.mean(x[max_order:] ** 2))
+    fitted = {(0, 0): np.array([np.var(x)])}
+    rng = np.random.default_rng(seed)
     unconverged = 0
     # OpenBLAS threads only contend over matrices this small: one thread ran the 15 fits of a
     # series 60x faster on a busy 2-core machine (0.7 s against 40 s).
@@ -160,11 +172,68 @@ def statsmodels_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int
                 if p == q == 0:
                     continue
                 model = ARIMA(x, order=(p, 0, q), trend="n")
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    result = model.fit()
-                    if not (result.mle_retvals or {}).get("converged", True):
-                        result = model.fit(method_kwargs={"maxiter": 1000})
-                unconverged += not (result.mle_retvals or {}).get("converged", True)
-                variances[p, q] = float(np.mean(np.asarray(result.resid)[max_order:] ** 2))
+                best = None
+                for start in _starts(p, q, fitted, restarts, rng, float(np.var(x))):
+                    result = _fit(model, start)
+                    if result is not None and (best is None or result.llf > best.llf):
+                        best = result
+                fitted[p, q] = np.asarray(best.params)
+                unconverged += not (best.mle_retvals or {}).get("converged", True)
+                variances[p, q] = float(np.mean(np.asarray(best.resid)[max_order:] ** 2))
     return variances, int(x.size - max_order), unconverged
+
+
+def _fit(model, start: np.ndarray | None):  # noqa: ANN202 - statsmodels' results class
+    """One statsmodels fit from ``start`` (its own start if None), refitted longer if needed.
+
+    A random start can make the optimiser fail outright; that start is then dropped (None),
+    statsmodels' own start never is.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            result = model.fit(start_params=start)
+            if not (result.mle_retvals or {}).get("converged", True):
+                result = model.fit(start_params=start, method_kwargs={"maxiter": 1000})
+        except (np.linalg.LinAlgError, ValueError):
+            if start is None:
+                raise
+            return None
+    return result
+
+
+def _starts(
+    p: int,
+    q: int,
+    fitted: dict[tuple[int, int], np.ndarray],
+    restarts: int,
+    rng: np.random.Generator,
+    variance: float,
+) -> list[np.ndarray | None]:
+    """The starts of one order: statsmodels' own; with restarts, nested fits, zero, random.
+
+    Parameters are statsmodels' ``[ar..., ma..., sigma2]``; a random point draws partial
+    autocorrelations through statsmodels' own stationarity transform, so it is stationary
+    (AR) and invertible (MA).
+    """
+    if not restarts:
+        return [None]
+    from statsmodels.tsa.statespace.tools import (  # noqa: PLC0415 - beside ARIMA's import
+        constrain_stationary_univariate as constrain,
+    )
+
+    starts: list[np.ndarray | None] = [None]
+    for lower_p, lower_q in ((p - 1, q), (p, q - 1)):
+        if lower_p < 0 or lower_q < 0:
+            continue
+        lower = fitted[lower_p, lower_q]
+        ar, ma = np.zeros(p), np.zeros(q)
+        ar[:lower_p], ma[:lower_q] = lower[:lower_p], lower[lower_p : lower_p + lower_q]
+        starts.append(np.concatenate([ar, ma, lower[-1:]]))
+    starts.append(np.concatenate([np.zeros(p + q), [variance]]))
+    for _ in range(restarts):
+        u = rng.normal(0.0, 0.5, p + q)
+        ar = constrain(u[:p]) if p else np.zeros(0)
+        ma = -constrain(u[p:]) if q else np.zeros(0)
+        starts.append(np.concatenate([ar, ma, [variance]]))
+    return starts
