@@ -318,14 +318,26 @@ def bench_sweep(steps: int = 300, repeats: int = 3) -> dict:
     return sweep(steps=steps, repeats=repeats)
 
 
+def bench_hidden(steps: int = 300, repeats: int = 3) -> dict:
+    """Order selection over a run-sized table, both estimators (:mod:`modsoccer.hidden.speed`).
+
+    ``steps`` and ``repeats`` do not apply: the figures are CPU seconds of one pass.
+    """
+    from modsoccer.hidden.speed import order_selection_speed
+
+    figures = order_selection_speed(np.random.default_rng(2024))
+    return {f"hidden_{key}": value for key, value in figures.items()}
+
+
 # Sections of the benchmark: name -> function returning a dict of figures.
 SECTIONS: dict[str, Callable[..., dict]] = {
     "world": bench_world,
     "perception": bench_perception,
     "backends": bench_backends,
     "sweep": bench_sweep,
+    "hidden": bench_hidden,
 }
-# Run unless --section names others; sweep takes minutes (--section sweep).
+# Run unless --section names others; sweep takes minutes, hidden about half of one.
 DEFAULT_SECTIONS = ("world", "perception", "backends")
 
 

@@ -31,12 +31,11 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from modsoccer.hidden import DetectionSettings, fit_orders, simulate_arma
+from modsoccer.hidden import DetectionSettings, simulate_arma
 from modsoccer.hidden.arma import KNOWN_PROCESSES as PROCESSES
 from modsoccer.hidden.arma import fast_variances, statsmodels_variances
-from modsoccer.hidden.detection import prepare_series
 from modsoccer.hidden.order import CRITERIA, choose_order
-from modsoccer.learning.qtable import QTable
+from modsoccer.hidden.speed import order_selection_speed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,61 +153,9 @@ def white_noise(args: Args, rng: np.random.Generator) -> dict:
     }
 
 
-def run_sized_table(rng: np.random.Generator, capacity: int = 300) -> QTable:
-    """A 3,500 x 7 table whose pairs were updated a heavy-tailed number of times.
-
-    Visits per pair are lognormal (median 30): about a quarter of the pairs keep 100 values
-    or more, a tenth the full 300. Values follow noisy Q-learning updates, so series are
-    neither constant nor trivially short.
-    """
-    q = QTable(3500, 7, history=capacity)
-    visits = np.minimum(rng.lognormal(np.log(30.0), 1.5, size=3500 * 7).astype(int), 2000)
-    order = np.repeat(np.arange(3500 * 7), visits)
-    rng.shuffle(order)
-    rewards = rng.normal(0.0, 0.1, size=order.size)
-    nexts = rng.integers(3500, size=order.size)
-    for pair, reward, s_next in zip(order.tolist(), rewards.tolist(), nexts.tolist(), strict=True):
-        s, a = divmod(pair, 7)
-        q.update(s, a, reward, 0.9, s_next, 0.05)
-    return q
-
-
 def speed(args: Args, rng: np.random.Generator) -> dict:
-    """Phase 3."""
-    start = time.process_time()
-    q = run_sized_table(rng)
-    filled = time.process_time() - start
-    settings = DetectionSettings()
-    lengths = np.array([q.history(s, a)[1].size for s in range(q.n_states) for a in range(7)])
-    start = time.process_time()
-    orders = fit_orders(q, settings)
-    fast_seconds = time.process_time() - start
-    examined = int((orders[..., 0] >= 0).sum())
-    # statsmodels on a sample of the examined series, extrapolated.
-    pairs = np.argwhere(orders[..., 0] >= 0)[:: max(1, examined // 10)][:10]
-    start = time.process_time()
-    with threadpool_limits(1, user_api="blas"):
-        for s, a in pairs:
-            values = q.history(int(s), int(a))[1]
-            x = prepare_series(values[settings.skip_visits :], settings.prepare)
-            statsmodels_variances(x - x.mean(), settings.max_order)
-    per_series = (time.process_time() - start) / len(pairs)
-    # The worst case: every pair of the table with a full 300-value series.
-    series = [rng.standard_normal(300) for _ in range(1000)]
-    start = time.process_time()
-    for x in series:
-        fast_variances(x - x.mean(), settings.max_order)
-    full_seconds = (time.process_time() - start) / len(series) * lengths.size
-    return {
-        "pairs": int(lengths.size),
-        "pairs_with_100_values_or_more": int((lengths >= 100).sum()),
-        "pairs_examined": examined,
-        "fill_seconds": round(filled, 1),
-        "fast_seconds": round(fast_seconds, 1),
-        "fast_seconds_if_every_pair_had_300_values": round(full_seconds, 1),
-        "statsmodels_seconds_per_series": round(per_series, 2),
-        "statsmodels_seconds_extrapolated": round(per_series * examined),
-    }
+    """Phase 3 (:func:`modsoccer.hidden.speed.order_selection_speed`)."""
+    return order_selection_speed(rng)
 
 
 def main() -> None:
