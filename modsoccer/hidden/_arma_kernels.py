@@ -181,9 +181,7 @@ def variance_grid(x, max_order, long_order, steps):  # pragma: no cover - compil
     order is scored over ``x[max_order:]``.
 
     Returns:
-        ``(grid, ar, ma)``: the ``(max_order + 1, max_order + 1)`` mean squared errors
-        indexed ``[p, q]``, and the fitted coefficients, ``ar[p, q, :p]`` and
-        ``ma[p, q, :q]`` (zero beyond).
+        ``(max_order + 1, max_order + 1)`` float64 indexed ``[p, q]``.
 
     """
     n = x.size
@@ -259,4 +257,4 @@ def variance_grid(x, max_order, long_order, steps):  # pragma: no cover - compil
             fits_ar[p, q, :p] = ar
             fits_ma[p, q, :q] = ma
             grid[p, q] = value
-    return grid, fits_ar, fits_ma
+    return grid

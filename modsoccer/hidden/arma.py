@@ -122,7 +122,7 @@ def fast_variances(x: ArrayLike, max_order: int) -> tuple[np.ndarray, int]:
 
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
-    grid, _, _ = _arma_kernels.variance_grid(
+    grid = _arma_kernels.variance_grid(
         x, int(max_order), long_ar_order(x.size, max_order), _REFINE_STEPS
     )
     return grid, int(x.size - max_order)
