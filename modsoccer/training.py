@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from modsoccer.config import override, parse_assignments
 from modsoccer.errors import UsageError
 from modsoccer.hidden.refine import (
     HiddenStates,
@@ -105,11 +108,43 @@ MODULE_TRAINING: dict[str, dict] = {
 }
 
 
-def settings_for(module: str, **overrides) -> TrainSettings:
-    """The training settings of ``module``: its own defaults, then ``overrides``."""
+# Where a module's training differs again when it splits hidden states. The avoider's learning
+# rate decays to zero instead of to a floor, so that the values of the split rows settle: over
+# seeds 0-7 its last table made 4.7x random on average (6 of 8 seeds at least 3x) against 3.4x
+# (3 of 8) with the floor, and 2.0x without splitting (docs/decisions.md, "The avoider with
+# splitting").
+SPLITTING_TRAINING: dict[str, dict] = {"shoot": {}, "avoid": {"alpha_min": 0.0}}
+
+
+def settings_for(
+    module: str, assignments: Mapping[str, Any] | None = None, prefix: str = "", **overrides
+) -> TrainSettings:
+    """The training settings of ``module``.
+
+    In order: :class:`TrainSettings`' defaults, the module's own (:data:`MODULE_TRAINING`),
+    those of splitting (:data:`SPLITTING_TRAINING`) if the result splits hidden states, then
+    ``overrides`` (typed fields), then ``assignments`` (dotted names, as ``--set`` gives them),
+    so that what a user names always wins.
+
+    Args:
+        module: ``shoot`` or ``avoid``.
+        assignments: Dotted field names and values (:func:`modsoccer.config.override`).
+        prefix: Prepended to field names in messages about ``assignments``.
+        **overrides: Fields of :class:`TrainSettings`.
+
+    Raises:
+        UsageError: An unknown module, or a bad assignment.
+    """
     if module not in MODULES:
         raise UsageError(f"unknown module {module!r}: choose shoot or avoid")
-    return TrainSettings(module=module, **{**MODULE_TRAINING[module], **overrides})
+
+    def resolve(splitting: bool) -> TrainSettings:
+        own = {**MODULE_TRAINING[module], **(SPLITTING_TRAINING[module] if splitting else {})}
+        settings = TrainSettings(module=module, **{**own, **overrides})
+        return override(settings, assignments or {}, prefix)
+
+    settings = resolve(splitting=False)
+    return resolve(splitting=True) if settings.hidden.enabled else settings
 
 
 class ModuleLearner(Learner):
@@ -285,8 +320,9 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--hidden-states",
         action="store_true",
-        help="detect hidden states from the Q-value series (ARMA/AIC) and split them into "
-        "(s_prev, a_prev, s) tuples while learning (same as --set hidden.enabled=true)",
+        help="detect hidden states from the Q-value series (ARMA orders) and split them into "
+        "(s_prev, a_prev, s) tuples while learning (same as --set hidden.enabled=true); the "
+        "avoider's learning rate then decays to 0 (--set alpha_min=X changes it)",
     )
     p.add_argument(
         "--resume",
@@ -306,9 +342,7 @@ def run(args) -> int:
         options["steps"] = args.steps
     if args.hidden_states:
         options["hidden"] = HiddenStateSettings(enabled=True)
-    from modsoccer.config import override, parse_assignments
-
-    settings = override(settings_for(args.module, **options), parse_assignments(args.set))
+    settings = settings_for(args.module, parse_assignments(args.set), **options)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder")

@@ -10,7 +10,7 @@ import pytest
 
 from modsoccer.cli import main
 from modsoccer.learning.runfolder import CHECKPOINT
-from modsoccer.training import Trainer, TrainSettings, load_run
+from modsoccer.training import Trainer, TrainSettings, load_run, settings_for
 
 PERCEPTION = "projected"
 
@@ -148,6 +148,19 @@ def test_existing_run_is_not_overwritten(tmp_path, capsys):
     train(tmp_path / "r", 400)
     code = main(["train", "--module", "shoot", "--steps", "400", "--out", str(tmp_path / "r")])
     assert code == 2 and "--resume" in capsys.readouterr().err
+
+
+def test_a_splitting_avoider_learns_with_a_rate_down_to_zero_unless_told_otherwise(tmp_path):
+    assert settings_for("avoid").alpha_min == 0.02
+    assert settings_for("shoot", {"hidden.enabled": "true"}).alpha_min == 0.02
+    assert settings_for("avoid", {"hidden.enabled": "true"}).alpha_min == 0.0
+    named = settings_for("avoid", {"hidden.enabled": "true", "alpha_min": "0.01"})
+    assert named.alpha_min == 0.01 and named.hidden.enabled
+    out = tmp_path / "r"
+    args = ["train", "--module", "avoid", "--steps", "300", "--out", str(out), "--no-progress"]
+    assert main([*args, "--hidden-states", "--set", "eval_every=1000000"]) == 0
+    stored = json.loads((out / "run.json").read_text())["settings"]
+    assert stored["alpha_min"] == 0.0 and stored["hidden"]["enabled"]
 
 
 @pytest.mark.parametrize(

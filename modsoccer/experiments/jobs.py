@@ -65,11 +65,10 @@ def coordination_settings(overrides: dict):
 
 def train_module(module: str, seed: int, out: str, overrides: dict | None = None) -> dict:
     """Train (or resume, or return) a behaviour module's run in ``out``."""
-    from modsoccer.config import override
     from modsoccer.learning.runfolder import CHECKPOINT
     from modsoccer.training import Trainer, settings_for
 
-    settings = override(settings_for(module), overrides or {})
+    settings = settings_for(module, overrides or {})
     trainer = Trainer(settings, seed, out)
     if (Path(out) / CHECKPOINT).exists():
         trainer.restore()

@@ -370,14 +370,13 @@ class Plan:
 
 
 def _resolved_module(config: SweepConfig, module: str, values: Mapping[str, Any]):
-    from modsoccer.config import override
     from modsoccer.training import settings_for
 
     flat = flatten(config.module.get(module, {}))
     flat |= {
         split_key(k)[2]: v for k, v in values.items() if split_key(k)[:2] == ("module", module)
     }
-    s = override(settings_for(module), flat, f"module.{module}.")
+    s = settings_for(module, flat, f"module.{module}.")
     s.check()
     return flat, s
 
