@@ -111,8 +111,8 @@ MODULE_TRAINING: dict[str, dict] = {
 # Where a module's training differs again when it splits hidden states. The avoider's learning
 # rate decays to zero instead of to a floor, so that the values of the split rows settle: over
 # seeds 0-7 its last table made 4.7x random on average (6 of 8 seeds at least 3x) against 3.4x
-# (3 of 8) with the floor, and 2.0x without splitting (docs/decisions.md, "The avoider with
-# splitting").
+# (3 of 8) with the floor, and 2.0x without splitting; its best curve point 5.1x (8 of 8)
+# (docs/decisions.md, "The avoider with splitting").
 SPLITTING_TRAINING: dict[str, dict] = {"shoot": {}, "avoid": {"alpha_min": 0.0}}
 
 
