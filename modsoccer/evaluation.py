@@ -11,6 +11,8 @@ What is counted:
   that begins. With no collision at all, the total is reported and flagged as censored.
   Steps to the *first* collision of each episode, censored at the episode's length, are
   reported beside it.
+- Where the other episodes went (the ball out of the field, or the time limit) and the share
+  of primitives with car and keeper touching: what explains a method's two figures.
 """
 
 from __future__ import annotations
@@ -38,6 +40,20 @@ class EpisodeResult:
     collisions: int
     ret: float
     collisions_unseen: int = 0  # collisions with the keeper outside the car camera's view
+    contact_primitives: int = 0  # primitives with car and keeper touching
+    ended: str = ""  # "goal", "ball_out" or "time_limit" (see :func:`episode_end`)
+
+
+ENDS = ("goal", "ball_out", "time_limit")
+
+
+def episode_end(step) -> str:
+    """How an episode ended, from its last macro-step: a goal, the ball out of the field (a
+    true terminal without a goal), or the time limit (the episode cut with discount 1).
+    """
+    if step.scored:
+        return "goal"
+    return "ball_out" if step.discount == 0.0 else "time_limit"
 
 
 def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> EpisodeResult:
@@ -52,7 +68,7 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
     begin = getattr(policy, "begin_episode", None)  # a policy with memory of the episode
     if begin is not None:
         begin()
-    primitives = collisions = unseen = 0
+    primitives = collisions = unseen = contact = 0
     first = None
     ret = 0.0
     while True:
@@ -64,10 +80,13 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
         primitives += step.k
         collisions += step.collisions
         unseen += sum(abs(b) > HALF_VIEW for b in step.collision_bearings)
+        contact += step.contact_primitives
         ret += step.reward
         s = step.state
         if step.last:
-            return EpisodeResult(primitives, step.scored, first, collisions, ret, unseen)
+            return EpisodeResult(
+                primitives, step.scored, first, collisions, ret, unseen, contact, episode_end(step)
+            )
 
 
 def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
@@ -80,6 +99,11 @@ def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
         "mean_steps_to_shoot": float(np.mean([r.primitives for r in goals])) if goals else None,
         "mean_return": float(np.mean([r.ret for r in results])),
         "mean_primitives": float(np.mean([r.primitives for r in results])),
+        # Where the episodes that did not score went: the ball out, or the clock.
+        **{
+            f"{end}_pct": 100.0 * sum(r.ended == end for r in results) / n if n else float("nan")
+            for end in ENDS[1:]
+        },
     }
     if keeper:
         total = sum(r.primitives for r in results)
@@ -99,6 +123,10 @@ def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
                 if collisions
                 else None
             ),
+            # A pinned car touches the keeper for seconds: a collision every collision gap.
+            "contact_pct": 100.0 * sum(r.contact_primitives for r in results) / total
+            if total
+            else 0.0,
         }
     return out
 

@@ -51,6 +51,8 @@ class MacroStep:
         collision_bearings: Where the keeper was at each collision that began, as its bearing
             from the car's heading, radians (privileged poses, for analysis: a collision the
             car's camera could not see has ``|bearing|`` beyond half its field of view).
+        contact_primitives: Primitives during which car and keeper touched (for analysis: a
+            car pinned by the keeper touches it for seconds, a collision every second).
         last: The episode ended (goal, ball out, or time limit).
         discount: The environment's discount at the end (0 at a true terminal, 1 otherwise).
         percept: The last percept.
@@ -68,6 +70,7 @@ class MacroStep:
     percept: Percept
     timestep: dm_env.TimeStep
     collision_bearings: tuple[float, ...] = ()
+    contact_primitives: int = 0
 
 
 class MacroEnv:
@@ -119,7 +122,7 @@ class MacroEnv:
         start = self.state
         reward = 0.0
         scored = False
-        collisions = k = unchanged = 0
+        collisions = contact = k = unchanged = 0
         first_collision = previous = None
         bearings: list[float] = []
         while True:
@@ -128,6 +131,7 @@ class MacroEnv:
             reward += float(ts.reward)
             obs = ts.observation
             scored |= bool(obs["scored"])
+            contact += bool(obs.get("collided", False))
             if self.env.task.collision_began:
                 collisions += 1
                 if first_collision is None:
@@ -160,6 +164,7 @@ class MacroEnv:
             percept=percept,
             timestep=ts,
             collision_bearings=tuple(bearings),
+            contact_primitives=contact,
         )
 
 

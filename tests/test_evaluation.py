@@ -7,7 +7,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from modsoccer.evaluation import EpisodeResult, run_episode, steps_to_goal, summarise
+from modsoccer.evaluation import (
+    EpisodeResult,
+    episode_end,
+    run_episode,
+    steps_to_goal,
+    summarise,
+)
 
 
 class Chain:
@@ -30,6 +36,7 @@ class Chain:
             collisions=0,
             first_collision=None,
             collision_bearings=(),
+            contact_primitives=1 if self.s == 2 else 0,
             reward=float(done),
             last=done,
             discount=0.0 if done else 1.0,
@@ -45,7 +52,13 @@ def test_steps_to_goal_are_the_primitives_left_from_each_state():
 def test_run_episode_counts_primitives_and_goal():
     result = run_episode(Chain(), lambda s: 0)
     assert result == EpisodeResult(
-        primitives=9, scored=True, first_collision=None, collisions=0, ret=1.0
+        primitives=9,
+        scored=True,
+        first_collision=None,
+        collisions=0,
+        ret=1.0,
+        contact_primitives=1,
+        ended="goal",
     )
 
 
@@ -56,6 +69,21 @@ def test_steps_to_collision_is_primitives_per_collision_over_all_episodes():
     assert m["mean_steps_to_first_collision"] == pytest.approx((10 + 50) / 2)  # censored at 50
     assert m["no_collision_pct"] == 50.0 and m["success_pct"] == 50.0
     assert m["mean_steps_to_shoot"] == 50.0
+
+
+def test_episodes_are_split_by_how_they_ended_and_contact_is_a_share_of_all_primitives():
+    results = [
+        EpisodeResult(100, False, 10, 2, -0.6, contact_primitives=30, ended="time_limit"),
+        EpisodeResult(50, True, None, 0, 1.0, ended="goal"),
+        EpisodeResult(50, False, None, 0, 0.0, contact_primitives=10, ended="ball_out"),
+        EpisodeResult(50, False, None, 0, 0.0, ended="ball_out"),
+    ]
+    m = summarise(results)
+    assert (m["success_pct"], m["ball_out_pct"], m["time_limit_pct"]) == (25.0, 50.0, 25.0)
+    assert m["contact_pct"] == pytest.approx(100 * 40 / 250)
+    assert episode_end(SimpleNamespace(scored=True, discount=0.0)) == "goal"
+    assert episode_end(SimpleNamespace(scored=False, discount=0.0)) == "ball_out"
+    assert episode_end(SimpleNamespace(scored=False, discount=1.0)) == "time_limit"
 
 
 def test_no_collision_figures_without_a_keeper():

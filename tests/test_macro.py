@@ -76,3 +76,29 @@ def test_rewards_and_events_are_summed():
     env.physics.forward()
     step = m.step(STOP)
     assert step.scored and step.reward == 1.0 and step.last and step.discount == 0.0
+
+
+def test_contact_with_the_keeper_is_counted_per_primitive():
+    from modsoccer.tasks import KeeperSettings, StartSettings
+    from tests.conftest import set_car
+
+    start = StartSettings(keeper_x=(1.0, 1.0), keeper_y=(0.0, 0.0), keeper_yaw_noise=0.0)
+    env = modsoccer.load("avoid", seed=0, start=start, keeper=KeeperSettings(chase_probability=1.0))
+    constant = XBins()
+    constant.encode = lambda x: 0  # one long action
+    m = MacroEnv(env, perceive_x, constant, MacroSettings(max_primitives=60, stall_primitives=100))
+    m.reset()
+    set_car(env, 0.2, 0.0, 0.0)  # 0.8 m in front of the keeper, which drives into the car
+    touching = []
+    primitive = env.step
+
+    def step(action):
+        ts = primitive(action)
+        touching.append(bool(ts.observation["collided"]))
+        return ts
+
+    env.step = step
+    result = m.step(STOP)
+    assert result.k == 60 and sum(touching) > 10  # pushed for over a second
+    assert result.contact_primitives == sum(touching)
+    assert result.collisions >= 1 and touching.index(True) == result.first_collision

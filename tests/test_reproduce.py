@@ -80,6 +80,9 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
     assert (
         rows[0]["paper_success_pct"] == "50.3" and rows[5]["paper_steps_to_collision"] == "3624.8"
     )
+    for r in rows:  # every episode ends in a goal, with the ball out, or at the time limit
+        ends = float(r["success_pct"]) + float(r["ball_out_pct"]) + float(r["time_limit_pct"])
+        assert ends == pytest.approx(100.0) and 0.0 <= float(r["contact_pct"]) < 100.0
     table2 = list(csv.DictReader(open(out / "table2.csv")))
     assert [r["method"] for r in table2] == ["relearning", "modular"]
     assert float(table2[0]["states_learned"]) == 3509.0

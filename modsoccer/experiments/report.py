@@ -38,6 +38,8 @@ METRICS = (
     ("steps_to_shoot", "mean_steps_to_shoot"),
 )
 METHODS = tuple(PAPER_TABLE1)
+# Table 1's columns of ours alone, beside the paper's: where collisions and failures come from.
+EXPLAINING = ("collisions_unseen_pct", "contact_pct", "ball_out_pct", "time_limit_pct")
 
 
 def convergence(curve: list[dict], tol_pct: float) -> dict | None:
@@ -91,10 +93,8 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
         for (column, key), paper in zip(METRICS, PAPER_TABLE1[method], strict=True):
             mean, std = _mean_std([e[key] if e else None for e in evals[method]])
             row |= {column: mean, f"{column}_std": std, f"paper_{column}": paper}
-        # Ours alone: where the collisions came from (the camera sees 67 degrees ahead).
-        row["collisions_unseen_pct"] = _mean_std(
-            [e.get("collisions_unseen_pct") if e else None for e in evals[method]]
-        )[0]
+        for key in EXPLAINING:  # ours alone: what explains the paper's columns
+            row[key] = _mean_std([e.get(key) if e else None for e in evals[method]])[0]
         table1.append(row)
 
     table2 = []
@@ -320,8 +320,9 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
         "## Table 1",
         "",
         "| method | success of shooting (%) | paper | steps to collision | paper | "
-        "steps to shooting | paper | collisions unseen (%) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "steps to shooting | paper | collisions unseen (%) | in contact (%) | ball out (%) | "
+        "time limit (%) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in table1:
         cells = []
@@ -329,13 +330,16 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
             std = r[f"{column}_std"]
             ours = _fmt(r[column]) + ("" if std is None else f" ± {_fmt(std)}")
             cells += [ours, _fmt(r[f"paper_{column}"])]
-        cells.append(_fmt(r.get("collisions_unseen_pct"), 0))
+        cells += [_fmt(r.get(key), 0) for key in EXPLAINING]
         lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "Collisions unseen: the share of collisions whose keeper was outside the car camera's "
         "67-degree view when they began (from the privileged poses): a collision the car could "
-        "not see coming, which no policy of these states can avoid but by chance or memory.",
+        "not see coming, which no policy of these states can avoid but by chance or memory. "
+        "In contact: the share of all primitives with car and keeper touching (a pinned car "
+        "collides again every second). Ball out and time limit: how the episodes without a "
+        "goal ended.",
     ]
     lines += [
         "",
