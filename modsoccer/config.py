@@ -1,9 +1,11 @@
 """Settings are frozen dataclasses; this module changes their fields by name, from the command
 line (``--set eval_every=10000 --set macro.max_primitives=20``) or from a TOML table.
 
-Nested fields are reached with dots. A value is converted to the field's declared type
-(``int``, ``float``, ``bool``, ``str``, ``None`` where the field allows it, tuples of those);
-anything else is refused with a one-line :class:`~modsoccer.errors.UsageError` naming the field.
+Nested fields are reached with dots, and so are the entries of a field that is a table of
+changes (``keeper.view_range=1.5``, checked by the code that reads it). A value is converted
+to the field's declared type (``int``, ``float``, ``bool``, ``str``, ``None`` where the field
+allows it, tuples of those); anything else is refused with a one-line
+:class:`~modsoccer.errors.UsageError` naming the field.
 """
 
 from __future__ import annotations
@@ -108,7 +110,16 @@ def override(settings: Any, assignments: Mapping[str, Any], prefix: str = "") ->
             choices = ", ".join(field_names(settings, prefix))
             raise UsageError(f"unknown setting {prefix + name!r}: choose from {choices}")
         current = getattr(settings, head)
-        if dataclasses.is_dataclass(current):
+        if isinstance(current, Mapping):  # a table of changes, checked by whoever reads it
+            table = dict(changes.get(head, current))
+            if rest:
+                table[rest] = value
+            elif isinstance(value, Mapping):
+                table.update(value)
+            else:
+                raise UsageError(f"{prefix + head!r} is a table: set its fields, e.g. {head}.NAME")
+            changes[head] = table
+        elif dataclasses.is_dataclass(current):
             if rest:
                 nested.setdefault(head, {})[rest] = value
             elif isinstance(value, Mapping):
@@ -123,6 +134,8 @@ def override(settings: Any, assignments: Mapping[str, Any], prefix: str = "") ->
         changes[head] = override(getattr(settings, head), sub, f"{prefix}{head}.")
     try:
         return dataclasses.replace(settings, **changes)
+    except UsageError:  # a check of the settings' own, already in one line
+        raise
     except (TypeError, ValueError) as error:
         raise UsageError(f"bad settings: {error}") from None
 

@@ -47,6 +47,7 @@ def coordinator_decider(run_dir: Path, which: str, method: str) -> TableDecider:
         "perception": settings.perception,
         "macro": settings.macro,
         "seconds": settings.episode_seconds,
+        "keeper": settings.keeper,
         "record": {"run": str(folder), "which": which, "method": method},
     }
     if mapper is None:
@@ -86,6 +87,7 @@ class TableDecider:
         perception: What it was trained with.
         macro: When its macro-actions end.
         seconds: Its episodes' time limit; ``None`` for the task's.
+        keeper: The changes to the keeper it learned against (its run's ``keeper``).
         record: Where it came from, for the recording's metadata.
         kind: What it is, for the metadata: ``module``, ``coordinator``...
     """
@@ -99,6 +101,7 @@ class TableDecider:
         perception: str = "projected",
         macro: MacroSettings | None = None,
         seconds: float | None = None,
+        keeper: dict | None = None,
         record: dict | None = None,
         kind: str = "coordinator",
     ) -> None:
@@ -113,6 +116,7 @@ class TableDecider:
         self.perception = perception
         self.macro = macro or MacroSettings()
         self.seconds = seconds
+        self.keeper = keeper or {}
         self.run = record or {}
         self.kind = kind
         self._policy = greedy_policy(table)
@@ -185,6 +189,7 @@ def module_decider(run_dir: str | Path, which: str = "best") -> TableDecider:
         perception=settings.perception,
         macro=settings.macro,
         seconds=settings.episode_seconds or MODULES[module].episode_seconds,
+        keeper=settings.keeper,
         record={"run": str(run_dir), "which": which, "q_steps": run.get("q_steps")},
         kind="module",
     )

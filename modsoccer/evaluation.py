@@ -200,6 +200,7 @@ def evaluate_run(
         perception,
         settings["episode_seconds"],
         MacroSettings(**settings["macro"]),
+        keeper=settings.get("keeper"),  # runs made before the keeper was a setting have none
     )
     metrics = evaluate_policy(macro, table_policy(run.q, context=run.context), episodes)
     return {

@@ -66,6 +66,7 @@ def module_env(
     perception: str,
     episode_seconds: float | None = None,
     macro=None,
+    keeper: dict | None = None,
 ):
     """The module's task seen through its state space, one macro-action a step.
 
@@ -75,6 +76,7 @@ def module_env(
         perception: ``camera`` or ``projected``.
         episode_seconds: Episode time limit; ``None`` for the module's own.
         macro: :class:`modsoccer.macro.MacroSettings`, or ``None`` for the defaults.
+        keeper: Changes to the keeper's settings (a run's ``keeper``).
 
     Returns:
         A :class:`modsoccer.macro.MacroEnv` with a fresh state space.
@@ -86,6 +88,7 @@ def module_env(
         spec.task,
         seed,
         check_perception(perception),
+        keeper=keeper,
         time_limit=episode_seconds or spec.episode_seconds,
     )
     return MacroEnv(env, perceive, make_space(spec), macro)

@@ -7,7 +7,8 @@ Every learner and experiment opens its environment through :func:`open_env`, so 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import dm_env
 
@@ -26,7 +27,36 @@ def check_perception(perception: str) -> str:
     return perception
 
 
-def open_env(task: str, seed: int | None, perception: str = "camera", **options):
+def keeper_settings(changes: Mapping[str, Any] | None):
+    """:class:`modsoccer.tasks.KeeperSettings` with ``changes`` (field -> value, as a run's
+    or a preset's ``keeper`` table holds them) applied to its defaults.
+
+    Raises:
+        UsageError: An unknown field, or a value of the wrong type, in one line.
+    """
+    from modsoccer.config import override
+    from modsoccer.tasks import KeeperSettings
+
+    return override(KeeperSettings(), dict(changes or {}), "keeper.")
+
+
+def keeper_changes(changes: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``changes`` to the keeper checked and typed (``{"view_range": "1.5"}`` from the command
+    line becomes ``{"view_range": 1.5}``), so that a run records what its keeper was.
+    """
+    if not changes:
+        return {}
+    keeper = keeper_settings(changes)
+    return {name: getattr(keeper, name) for name in changes}
+
+
+def open_env(
+    task: str,
+    seed: int | None,
+    perception: str = "camera",
+    keeper: Mapping[str, Any] | None = None,
+    **options,
+):
     """An environment and the function that turns its timesteps into percepts.
 
     Args:
@@ -34,6 +64,8 @@ def open_env(task: str, seed: int | None, perception: str = "camera", **options)
         seed: The environment's seed.
         perception: ``camera`` renders the robot camera and extracts HSV blobs; ``projected``
             skips rendering and projects the objects through the camera model.
+        keeper: Changes to the keeper's :class:`~modsoccer.tasks.KeeperSettings` (a run's
+            ``keeper`` setting); ``None`` or empty: the defaults.
         **options: :class:`modsoccer.tasks.TaskSettings` fields.
 
     Returns:
@@ -42,6 +74,8 @@ def open_env(task: str, seed: int | None, perception: str = "camera", **options)
     import modsoccer
 
     check_perception(perception)
+    if keeper:
+        options["keeper"] = keeper_settings(keeper)
     env = modsoccer.load(task, seed=seed, render_camera=perception == "camera", **options)
     if perception == "camera":
         from modsoccer import vision

@@ -192,7 +192,11 @@ def play(
 
     limit = seconds or source.seconds
     env, perceive = open_env(
-        task, env_seed(source, seed), source.perception, **({"time_limit": limit} if limit else {})
+        task,
+        env_seed(source, seed),
+        source.perception,
+        keeper=getattr(source, "keeper", None),  # a scripted source plays the task's own
+        **({"time_limit": limit} if limit else {}),
     )
     cams: dict[str, Callable[[], np.ndarray]] = {}
     views: list[Overview] = []

@@ -30,6 +30,7 @@ from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
 from modsoccer.macro import MacroSettings
 from modsoccer.modules import MODULES, ModuleSpec, module_env, space_spec
+from modsoccer.perception import keeper_changes
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,8 @@ class TrainSettings(LoopSettings):
         lem: The easy-missions curriculum.
         macro: When a macro-action ends.
         hidden: Hidden-state detection and splitting (off by default).
+        keeper: Changes to the keeper's :class:`~modsoccer.tasks.KeeperSettings` in the
+            module's task (``{"view_range": 1.5}``); empty: the task's own keeper.
 
     Why the defaults are what they are (a decaying learning rate, exploration down to 0, the
     set-aside of stalled actions, the avoider's final selection): ``docs/decisions.md``.
@@ -77,6 +80,10 @@ class TrainSettings(LoopSettings):
     lem: LemSettings = field(default_factory=LemSettings)
     macro: MacroSettings = field(default_factory=MacroSettings)
     hidden: HiddenStateSettings = field(default_factory=HiddenStateSettings)
+    keeper: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "keeper", keeper_changes(self.keeper))
 
     @classmethod
     def from_dict(cls, raw: dict) -> TrainSettings:
@@ -183,7 +190,9 @@ class ModuleLearner(Learner):
 
     def _env(self, seed: int):
         s = self.settings
-        return module_env(self.module, seed, s.perception, self.episode_seconds, s.macro)
+        return module_env(
+            self.module, seed, s.perception, self.episode_seconds, s.macro, keeper=s.keeper
+        )
 
     def spec(self) -> dict:  # noqa: D102
         return space_spec(self.macro.space)

@@ -19,6 +19,7 @@ modules = "train"
 eval_episodes = 2
 eval_seed = 900_000
 hidden_states = true
+keeper = {view_range = 2.5}
 [hidden]
 detect_every = 400
 settle = 0.0
@@ -87,6 +88,12 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
     assert [r["method"] for r in table2] == ["relearning", "modular"]
     assert float(table2[0]["states_learned"]) == 3509.0
     assert 0 <= float(table2[1]["states_learned"]) < 3509
+    # The preset's keeper is the world of every module and method.
+    avoid = json.loads((out / "seed0" / "modules" / "avoid" / "run.json").read_text())
+    assert avoid["settings"]["keeper"] == {"view_range": 2.5}
+    for method in METHODS:
+        evaluation = json.loads((out / "seed0" / method / "evaluation.json").read_text())
+        assert evaluation["settings"]["keeper"] == {"view_range": 2.5}, method
     report = (out / "report.md").read_text()
     assert "## Table 1" in report and "| modular |" in report and "57.3" in report
     # With hidden states: the learners' twins ran, and the report compares them.
@@ -114,6 +121,16 @@ def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whol
     assert_same_outputs(
         whole[0] / "whole", killed, skip=("*.png", "*.md", "settings.json", "summary.json")
     )
+
+
+def test_a_preset_with_a_keeper_of_its_own_does_not_take_the_shipped_modules(tmp_path):
+    from modsoccer.errors import UsageError
+    from modsoccer.experiments.presets import load_preset
+
+    preset = tmp_path / "keeper.toml"
+    preset.write_text('modules = "shipped"\nkeeper = {view_range = 1.5}\n')
+    with pytest.raises(UsageError, match='set modules = "train"'):
+        load_preset(str(preset))
 
 
 def test_convergence_is_the_first_point_after_which_the_policy_stays():

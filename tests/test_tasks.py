@@ -239,3 +239,28 @@ def test_a_step_before_any_reset_starts_the_episode_as_composer_does():
     env = modsoccer.load("avoid", seed=0, render_camera=False)
     assert env.step(0).first()
     assert env.step(0).mid()
+
+
+def test_a_runs_keeper_changes_are_the_keeper_of_its_environment():
+    from modsoccer.perception import open_env
+
+    start = StartSettings(keeper_x=(1.0, 1.0), keeper_y=(0.0, 0.0), keeper_yaw_noise=0.0)
+    for changes, chases in (({}, True), ({"view_range": 0.5}, False)):
+        env, _ = open_env(
+            "avoid", 0, "projected", keeper={"chase_probability": 1.0, **changes}, start=start
+        )
+        env.reset()
+        set_car(env, 0.2, 0.0, 0.0)  # 0.8 m in front of the keeper: beyond a 0.5 m range
+        env.step(STOP)
+        assert env.task.keeper_chasing is chases
+
+
+def test_keeper_changes_are_typed_and_unknown_ones_refused():
+    from modsoccer.errors import UsageError
+    from modsoccer.training import settings_for
+
+    assert settings_for("avoid", {"keeper.view_range": "1.5"}).keeper == {"view_range": 1.5}
+    with pytest.raises(UsageError, match="unknown setting 'keeper.range'"):
+        settings_for("avoid", {"keeper.range": "1.5"})
+    with pytest.raises(UsageError, match="keeper.speed must be a number"):
+        settings_for("avoid", {"keeper.speed": "fast"})

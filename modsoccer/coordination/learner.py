@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from modsoccer.hidden.refine import HiddenStates, HiddenStateSettings, table_pol
 from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
 from modsoccer.macro import MacroSettings
+from modsoccer.perception import keeper_changes
 
 METHODS = (
     "only_shooting",
@@ -50,6 +52,9 @@ class CoordinationSettings(LoopSettings):
         switching: The situations of the two switching methods.
         modular: How modular learning divides the space and discounts in ``S_rl``.
         hidden: Hidden-state detection and splitting while learning (off by default).
+        keeper: Changes to the keeper's :class:`~modsoccer.tasks.KeeperSettings` in
+            ``shoot_avoid`` (``{"view_range": 1.5}``); empty: the task's own keeper. The
+            modules should have learned against the same keeper.
     """
 
     steps: int = 300_000
@@ -67,6 +72,10 @@ class CoordinationSettings(LoopSettings):
     switching: SwitchingSettings = field(default_factory=SwitchingSettings)
     modular: ModularSettings = field(default_factory=ModularSettings)
     hidden: HiddenStateSettings = field(default_factory=HiddenStateSettings)
+    keeper: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "keeper", keeper_changes(self.keeper))
 
     def check(self) -> None:  # noqa: D102
         super().check()
@@ -93,14 +102,20 @@ def build(method: str, modules: ModuleTables, settings: CoordinationSettings) ->
 
 
 def composite_env(
-    seed: int, perception: str, episode_seconds: float, macro: MacroSettings | None = None
+    seed: int,
+    perception: str,
+    episode_seconds: float,
+    macro: MacroSettings | None = None,
+    keeper: dict | None = None,
 ):
     """``shoot_avoid`` seen through the composite state space, one macro-action a step."""
     from modsoccer.macro import MacroEnv
     from modsoccer.perception import open_env
     from modsoccer.states import shoot_avoid_space
 
-    env, perceive = open_env("shoot_avoid", seed, perception, time_limit=episode_seconds)
+    env, perceive = open_env(
+        "shoot_avoid", seed, perception, keeper=keeper, time_limit=episode_seconds
+    )
     return MacroEnv(env, perceive, shoot_avoid_space(), macro)
 
 
@@ -109,9 +124,21 @@ class Evaluator:
     for every evaluation, so that every call with one seed sees the same episodes.
     """
 
-    def __init__(self, perception: str, episode_seconds: float, macro: MacroSettings) -> None:
+    def __init__(
+        self,
+        perception: str,
+        episode_seconds: float,
+        macro: MacroSettings,
+        keeper: dict | None = None,
+    ) -> None:
         self.perception, self.episode_seconds, self.macro = perception, episode_seconds, macro
+        self.keeper = keeper
         self._env = None
+
+    @classmethod
+    def of(cls, settings: CoordinationSettings) -> Evaluator:
+        """The evaluator of ``settings``' perception, episodes, macro-actions and keeper."""
+        return cls(settings.perception, settings.episode_seconds, settings.macro, settings.keeper)
 
     def __call__(
         self,
@@ -127,7 +154,9 @@ class Evaluator:
         from modsoccer.evaluation import evaluate_policy
 
         if self._env is None:
-            self._env = composite_env(seed, self.perception, self.episode_seconds, self.macro)
+            self._env = composite_env(
+                seed, self.perception, self.episode_seconds, self.macro, self.keeper
+            )
         self._env.env.random_state.seed(seed)
         if isinstance(table, np.ndarray):
             table = QTable.from_values(table)
@@ -159,7 +188,11 @@ class CoordinationLearner(Learner):
         self.name = coordinator.name
         self.gamma = gamma
         self.macro = composite_env(
-            seeds.env, settings.perception, settings.episode_seconds, settings.macro
+            seeds.env,
+            settings.perception,
+            settings.episode_seconds,
+            settings.macro,
+            settings.keeper,
         )
         h = settings.hidden
         self.q = QTable.from_values(coordinator.table(), history=h.history if h.enabled else 0)
@@ -171,7 +204,7 @@ class CoordinationLearner(Learner):
 
             space = self.macro.space
             self.hidden = HiddenStates(h, space.n, self.q.n_actions, space.describe, ACTIONS)
-        self._evaluate = Evaluator(settings.perception, settings.episode_seconds, settings.macro)
+        self._evaluate = Evaluator.of(settings)
 
     def spec(self) -> dict:  # noqa: D102
         from modsoccer.modules import space_spec

@@ -102,9 +102,7 @@ def evaluate_fixed(
     s = coordination_settings({**settings, "method": method})
     s.check()
     coordinator = build(method, _modules(shoot_run, avoid_run), s)
-    metrics = Evaluator(s.perception, s.episode_seconds, s.macro)(
-        coordinator.table(), episodes, eval_seed
-    )
+    metrics = Evaluator.of(s)(coordinator.table(), episodes, eval_seed)
     result = {
         **coordinator.record(),
         "modules": _portable({"shoot": shoot_run, "avoid": avoid_run}, out),
@@ -199,9 +197,7 @@ def learn_method(
         loop.restore()
     last = loop.run(progress=False)
     run = load_run(out_dir, which)
-    metrics = Evaluator(s.perception, s.episode_seconds, s.macro)(
-        run.q, episodes, eval_seed, run.context
-    )
+    metrics = Evaluator.of(s)(run.q, episodes, eval_seed, run.context)
     result = {
         **coordinator.record(),
         **record,

@@ -39,6 +39,9 @@ class ReproduceSettings:
             and splitting (``relearning_hidden``, ``modular_hidden``), for Table 3 and Fig. 8
             and the comparison with the plain learners.
         hidden: ``HiddenStateSettings`` overrides of those runs (``enabled`` is implied).
+        keeper: Changes to the keeper's :class:`~modsoccer.tasks.KeeperSettings` (``{view_range
+            = 1.5}``) for every module and method: the same world for all; its modules are
+            trained (the shipped ones met the default keeper).
         learner_table: The learners' table that is evaluated: ``last`` (what learning ended
             with) or ``best`` (the best curve point's). ``last``: a best curve point is picked
             on 40 noisy episodes, and was often the table learning started from (quick preset,
@@ -57,8 +60,17 @@ class ReproduceSettings:
     hidden_states: bool = False
     hidden: dict[str, Any] = field(default_factory=dict)
     learner_table: str = "last"
+    keeper: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.keeper:
+            from modsoccer.perception import keeper_changes
+
+            object.__setattr__(self, "keeper", keeper_changes(self.keeper))
+            if self.modules == "shipped":
+                raise UsageError(
+                    'a preset with a keeper of its own trains its modules: set modules = "train"'
+                )
         if self.seeds < 1:
             raise UsageError(f"seeds must be at least 1, got {self.seeds}")
         if self.modules not in ("shipped", "train"):
@@ -74,9 +86,16 @@ class ReproduceSettings:
         """
         base, hidden = method.removesuffix("_hidden"), method.endswith("_hidden")
         out = merge(merge(self.coordination, self.method.get(base, {})), {"method": base})
+        if self.keeper:
+            out = merge(out, {"keeper": self.keeper})
         if hidden:
             out = merge(out, {"hidden": {**self.hidden, "enabled": True}})
         return out
+
+    def module_settings(self, module: str) -> dict:
+        """The ``TrainSettings`` overrides of ``module`` (with the preset's keeper)."""
+        out = dict(self.module.get(module, {}))
+        return merge(out, {"keeper": self.keeper}) if self.keeper else out
 
 
 def merge(base: dict, changes: dict) -> dict:

@@ -63,7 +63,7 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
                         "module": module,
                         "seed": seed,
                         "out": runs[module],
-                        "overrides": settings.module.get(module, {}),
+                        "overrides": settings.module_settings(module),
                     },
                 )
             )
