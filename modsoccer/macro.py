@@ -131,7 +131,7 @@ class MacroEnv:
             reward += float(ts.reward)
             obs = ts.observation
             scored |= bool(obs["scored"])
-            contact += bool(obs.get("collided", False))
+            contact += bool(obs["collided"])
             if self.env.task.collision_began:
                 collisions += 1
                 if first_collision is None:

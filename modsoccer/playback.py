@@ -38,6 +38,7 @@ class Decider(Protocol):
         perception: What it was trained with, ``camera`` or ``projected``.
         macro: When its macro-actions end.
         seconds: Its episodes' time limit, seconds; ``None`` for the task's.
+        keeper: The changes to the keeper it learned against (empty: the task's own).
     """
 
     name: str
@@ -45,6 +46,7 @@ class Decider(Protocol):
     perception: str
     macro: MacroSettings
     seconds: float | None
+    keeper: dict
 
     def reset(self) -> None:
         """Start an episode (the space is reset by the driver)."""
@@ -66,6 +68,7 @@ class Scripted:
         space: The task's state space, for the log only: the policy never reads it.
         perception: How the logged percepts are made.
         seconds: Episode time limit; ``None`` for the task's.
+        keeper: Changes to the task's keeper (empty: its own).
     """
 
     name: str
@@ -73,6 +76,7 @@ class Scripted:
     space: StateSpace
     perception: str = "camera"
     seconds: float | None = None
+    keeper: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -195,7 +199,7 @@ def play(
         task,
         env_seed(source, seed),
         source.perception,
-        keeper=getattr(source, "keeper", None),  # a scripted source plays the task's own
+        keeper=source.keeper,
         **({"time_limit": limit} if limit else {}),
     )
     cams: dict[str, Callable[[], np.ndarray]] = {}
