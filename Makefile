@@ -7,17 +7,33 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: setup run test bench lint clean
+.PHONY: setup lock run test bench lint clean
 
-$(STAMP): pyproject.toml
+LOCK := requirements.lock
+
+# The exact versions of everything installed come from $(LOCK) (hashes checked): episodes are
+# chaotic, so the same seed gives the same figures only under the same mujoco and dm_control.
+# pyproject.toml keeps its ranges for people who install the package into their own environment.
+$(STAMP): pyproject.toml $(LOCK)
 	@if [ -n "$$CI" ] || [ "$$(id -u)" = 0 ]; then ./.ci/system-deps; fi
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	@# ray: modsoccer sweep's cluster backend, tested here (an 81 MB wheel, ~290 MB installed)
-	$(BIN)/pip install -q -e '.[dev,gym,ray]'
+	$(BIN)/pip install -q --require-hashes -r $(LOCK)
+	$(BIN)/pip install -q --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
 setup: $(STAMP)
+
+# Refresh the lock to the newest releases that pyproject.toml's ranges admit (uv's resolver, in a
+# tool environment of its own). After it: rerun `make test` (the shipped modules' exact checks
+# were recorded under the old lock and fail until they are re-made, see modsoccer/data/modules)
+# and the README's tables.
+lock:
+	$(PY) -m venv .lockenv
+	.lockenv/bin/pip install -q uv
+	.lockenv/bin/uv pip compile pyproject.toml --extra dev --extra gym --extra ray \
+		--universal --python-version 3.11 --generate-hashes --quiet -o $(LOCK)
 
 # The main job on its small default: the quick preset of the paper's reproduction (the shipped
 # module runs, the six coordinators, Tables 1 and 2), then a video of its modular learner.
@@ -38,4 +54,4 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check modsoccer tasks tests
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info $(OUT)
+	rm -rf $(VENV) .lockenv build dist *.egg-info $(OUT)

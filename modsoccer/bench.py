@@ -20,6 +20,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from modsoccer.io.provenance import provenance
+
 
 def _best_rate(fn: Callable[[], None], count: int, repeats: int) -> float:
     """Best calls-per-second of ``fn`` over ``repeats`` runs of ``count`` calls."""
@@ -356,7 +358,8 @@ def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | No
         out["projected_over_raw_physics"] = (
             out["projected_loop_steps_per_s"] / out["physics_raw_steps_per_s"]
         )
-    return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items()}
+    out = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items()}
+    return {**out, "provenance": provenance()}
 
 
 def add_parser(subparsers) -> None:

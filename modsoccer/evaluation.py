@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modsoccer.io.provenance import warn_versions
+from modsoccer.learning.runfolder import read_run_json
 from modsoccer.macro import MacroEnv, MacroSettings
 
 Policy = Callable[[int], int]
@@ -273,6 +275,7 @@ def run(args) -> int:
             args.module, args.episodes, args.perception or "projected", args.seed
         )
     elif args.run_dir:
+        warn_versions(read_run_json(args.run_dir).get("provenance"), args.run_dir)
         result = evaluate_run(args.run_dir, args.episodes, args.perception, args.seed, args.which)
     else:
         raise UsageError("give --run DIR, or --baseline random --module NAME")

@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from modsoccer.errors import UsageError
+from modsoccer.io.provenance import provenance
 from modsoccer.overview import OverviewSettings
 from modsoccer.playback import Decider, Scripted, Step
 
@@ -336,8 +337,6 @@ class Recorder:
 
 def run_metadata(source: Decider | Scripted, task: str, seed: int, episodes: int) -> dict:
     """The ``run`` metadata record: what acted, where, with what, and the versions."""
-    import mujoco
-
     import modsoccer
     from modsoccer.playback import env_seed
 
@@ -352,8 +351,7 @@ def run_metadata(source: Decider | Scripted, task: str, seed: int, episodes: int
         "seconds": source.seconds,
         "actions": list(modsoccer.ACTIONS),
         "space": type(source.space).__name__,
-        "mujoco": mujoco.__version__,
-        "modsoccer": getattr(modsoccer, "__version__", ""),
+        **provenance(),
         "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "command": " ".join(sys.argv),
     }

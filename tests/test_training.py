@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -122,6 +123,7 @@ def test_run_folder_holds_checkpoint_curve_and_metadata(tmp_path):
     assert names == ["best.npz", "checkpoint.npz", "curve.csv", "curve.png", "run.json"]
     run = json.loads((tmp_path / "r" / "run.json").read_text())
     assert run["done"] and run["steps"] >= 600
+    assert run["provenance"]["mujoco"] == mujoco.__version__
     s, q, _ = load_run(tmp_path / "r")
     assert s.module == "shoot" and q.n_states == 319
 
@@ -179,8 +181,21 @@ def test_bad_train_input_exits_2(tmp_path, args, message, capsys):
 def test_evaluate_prints_success_pct_json(tmp_path, capsys):
     train(tmp_path / "r", 400)
     assert main(["evaluate", "--run", str(tmp_path / "r"), "--episodes", "2", "--json"]) == 0
-    result = json.loads(capsys.readouterr().out)
+    printed = capsys.readouterr()
+    result = json.loads(printed.out)
     assert 0.0 <= result["success_pct"] <= 100.0 and result["episodes"] == 2
+    assert "warning" not in printed.err  # made under the versions reading it
+
+
+def test_evaluate_warns_in_one_line_of_a_run_made_under_another_mujoco(tmp_path, capsys):
+    train(tmp_path / "r", 400)
+    path = tmp_path / "r" / "run.json"
+    record = json.loads(path.read_text())
+    record["provenance"]["mujoco"] = "3.2.0"
+    path.write_text(json.dumps(record))
+    assert main(["evaluate", "--run", str(tmp_path / "r"), "--episodes", "1", "--json"]) == 0
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "mujoco 3.2.0" in line and "episodes will differ" in line
 
 
 def test_evaluate_refuses_a_folder_that_is_no_run(tmp_path, capsys):

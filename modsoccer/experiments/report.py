@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from modsoccer.experiments.runner import Outcome
+from modsoccer.io.provenance import describe, provenance
 
 # The paper's Table 1 (average over 10 runs) and Table 2.
 PAPER_TABLE1 = {
@@ -169,6 +170,7 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
         "workers": workers,
         "failed": failed,
         "errors": {name: outcomes[name].error for name in failed},
+        "provenance": provenance(),
     }
     write_json(out / "summary.json", summary)
     return summary
@@ -312,6 +314,8 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
         f"{settings.eval_seed} + run seed, which no learner saw), the keeper chasing. "
         f"Modules: {settings.modules} (one seed's modules are shared by its six coordinators). "
         f"Wall time {seconds / 60:.1f} min on {workers} worker(s).",
+        "",
+        f"Made by {describe(provenance())}.",
         "",
         "Steps are primitives of 0.1 s. Steps to collision: all primitives over all "
         "collisions of a method's episodes (the paper's definition). Mean ± standard "

@@ -28,6 +28,9 @@ from pathlib import Path
 from modsoccer.errors import UsageError
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
 from modsoccer.experiments.runner import Job, Outcome, run_jobs
+from modsoccer.io.provenance import warn_versions
+from modsoccer.learning.runfolder import read_run_json
+from modsoccer.modules import MODULES
 
 FIXED = ("only_shooting", "summation", "avoidance_switching", "shooting_switching")
 LEARNING = ("relearning", "modular")
@@ -191,6 +194,14 @@ def run(args: argparse.Namespace) -> int:
     if args.hidden_states:
         changes["hidden_states"] = True
     settings = dataclasses.replace(settings, **changes)
+    if settings.modules == "shipped":
+        for seed in range(settings.seeds):
+            for module in MODULES:
+                shipped = shipped_module(module, seed)
+                if shipped is not None:
+                    warn_versions(
+                        read_run_json(shipped).get("provenance"), f"the shipped {shipped.name}"
+                    )
     workers = args.workers or os.cpu_count() or 1
     summary = reproduce(settings, args.out, workers, progress=not args.no_progress)
     if args.json:

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from modsoccer.io.provenance import provenance
+
 # Summary entries that are not results of the run: inputs, or records of what it used.
 NOT_METRICS = ("seed", "eval_seed", "episodes", "settings", "modules", "module_steps", "kernels")
 
@@ -311,6 +313,7 @@ def write(
         "workers": workers,
         "failed": [r["run"] for r in failures],
         "errors": {r["run"]: r["error"] for r in failures},
+        "provenance": provenance(),
     }
     write_json(out / "summary.json", summary)
     return summary

@@ -41,6 +41,7 @@ import numpy as np
 
 from modsoccer.errors import UsageError
 from modsoccer.faults import crash_point
+from modsoccer.io.provenance import provenance
 from modsoccer.learning import runfolder
 from modsoccer.learning.checkpoint import load_checkpoint, save_checkpoint
 from modsoccer.learning.exploration import LinearDecay, epsilon_greedy
@@ -577,6 +578,7 @@ class LearningLoop:
                 else {}
             ),
             **self.learner.record(),
+            "provenance": provenance(),
         }
 
     def restore(self) -> None:
