@@ -6,12 +6,12 @@ is imported anywhere, so import it before ``mujoco`` or ``dm_control``.
 
 from __future__ import annotations
 
-from modsoccer import _gl
+from modsoccer.world import gl
 
-_gl.configure()
+gl.configure()
 
-from modsoccer.actions import ACTIONS, PRIMITIVES  # noqa: E402
 from modsoccer.errors import UsageError  # noqa: E402
+from modsoccer.world.actions import ACTIONS, PRIMITIVES  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["ACTIONS", "PRIMITIVES", "UsageError", "load"]

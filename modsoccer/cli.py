@@ -9,17 +9,18 @@ import importlib
 import sys
 
 from modsoccer.errors import UsageError
+from modsoccer.world import gl
 
 # Modules that provide a subcommand, in the order `--help` lists them.
 COMMAND_MODULES = (
-    "modsoccer.rollout",
-    "modsoccer.training",
-    "modsoccer.evaluation",
+    "modsoccer.outputs.rollout",
+    "modsoccer.behaviours.training",
+    "modsoccer.behaviours.evaluation",
     "modsoccer.experiments.reproduce",
     "modsoccer.experiments.sweep",
-    "modsoccer.bench",
-    "modsoccer.recording",
-    "modsoccer.videos",
+    "modsoccer.experiments.bench",
+    "modsoccer.outputs.recording",
+    "modsoccer.outputs.videos",
 )
 
 
@@ -35,8 +36,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="modsoccer", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).add_parser(subparsers)
+    try:
+        modules = [importlib.import_module(name) for name in COMMAND_MODULES]
+    except Exception:
+        # The simulator reads MUJOCO_GL as it is imported, and fails on a backend it cannot
+        # load: the problem the package recorded says what is wrong, in one line.
+        gl.require_backend()
+        raise
+    for module in modules:
+        module.add_parser(subparsers)
     return parser
 
 

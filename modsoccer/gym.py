@@ -17,7 +17,8 @@ macro-action, for each task:
     obs, info = env.reset(seed=0)  # the first episode of modsoccer.load("shoot", seed=0)
 
 The environments are thin adapters: the task, its perception and the macro-action's rule are
-:func:`modsoccer.perception.open_env` and :class:`modsoccer.macro.MacroEnv`, as every learner
+:func:`~modsoccer.perception.switch.open_env` and
+:class:`~modsoccer.control.macro.MacroEnv`, as every learner
 of the package uses them.
 """
 
@@ -40,10 +41,12 @@ except ModuleNotFoundError as error:
     ) from None
 
 from modsoccer import states
-from modsoccer.actions import ACTIONS
+from modsoccer.control.macro import MacroEnv, MacroSettings
 from modsoccer.errors import UsageError
-from modsoccer.macro import MacroEnv, MacroSettings
-from modsoccer.perception import check_perception, open_env
+from modsoccer.perception.switch import check_perception, open_env
+from modsoccer.tasks import TASKS, settings_from_options
+from modsoccer.tasks.camera import camera, render
+from modsoccer.world.actions import ACTIONS
 
 __all__ = ["ENV_IDS", "SoccerEnv", "SoccerMacroEnv", "register_envs"]
 
@@ -187,8 +190,6 @@ class SoccerEnv(gymnasium.Env):
         render_height: int = 280,
         **options: Any,
     ) -> None:
-        from modsoccer.tasks import TASKS, settings_from_options
-
         if task not in TASKS:
             raise UsageError(f"unknown task {task!r}: choose one of {', '.join(TASKS)}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -272,7 +273,6 @@ class SoccerEnv(gymnasium.Env):
             )
         if not self._seeded:
             raise UsageError("call reset() before render()")
-        from modsoccer.tasks.camera import camera, render
 
         if self._overview is None:
             height, width = self._render_size
@@ -344,11 +344,11 @@ class SoccerMacroEnv(SoccerEnv):
 
     ## Description
     As `SoccerEnv`, except that one `step` is one *macro-action* (the paper's fix for the
-    state-action deviation problem, `modsoccer.macro`): the chosen primitive repeats until the
-    discrete state changes, the episode ends, a cap of `max_primitives` (30, 3 s) is reached,
-    or nothing in the image has moved for `stall_primitives` (5) primitives. A step thus lasts
-    a variable number `k` of primitives, given in `info["k"]`: this is a semi-MDP, and a
-    learner that discounts by time should use `gamma ** info["k"]` (the package's learners
+    state-action deviation problem, `modsoccer.control.macro`): the chosen primitive repeats
+    until the discrete state changes, the episode ends, a cap of `max_primitives` (30, 3 s) is
+    reached, or nothing in the image has moved for `stall_primitives` (5) primitives. A step
+    thus lasts a variable number `k` of primitives, given in `info["k"]`: this is a semi-MDP,
+    and a learner that discounts by time should use `gamma ** info["k"]` (the package's learners
     discount per action by default, `discount_mode="per_action"`).
 
     ## Action Space
@@ -377,7 +377,7 @@ class SoccerMacroEnv(SoccerEnv):
 
     ## Starting State
     As `SoccerEnv`: `reset(seed=s)` starts the first episode of `modsoccer.load(task, seed=s)`,
-    and the macro-actions are those of `modsoccer.macro.MacroEnv` on it.
+    and the macro-actions are those of `modsoccer.control.macro.MacroEnv` on it.
 
     ## Episode End
     ### Termination
@@ -400,32 +400,11 @@ class SoccerMacroEnv(SoccerEnv):
     * v0: first version.
     """
 
-    def __init__(
-        self,
-        task: str = "shoot",
-        render_mode: str | None = None,
-        observation: str = "image",
-        perception: str = "camera",
-        state_space: str | None = None,
-        state_settings: states.StateSettings | None = None,
-        render_width: int = 320,
-        render_height: int = 280,
-        macro_settings: MacroSettings | None = None,
-        **options: Any,
-    ) -> None:
-        super().__init__(
-            task,
-            render_mode,
-            observation,
-            perception,
-            state_space,
-            state_settings,
-            render_width,
-            render_height,
-            **options,
-        )
+    def __init__(self, *args: Any, macro_settings: MacroSettings | None = None, **options: Any):
+        """As :class:`SoccerEnv`, with ``macro_settings`` (when a macro-action ends)."""
+        super().__init__(*args, **options)
         if macro_settings is not None and not isinstance(macro_settings, MacroSettings):
-            raise UsageError("macro_settings must be a modsoccer.macro.MacroSettings")
+            raise UsageError("macro_settings must be a modsoccer.control.macro.MacroSettings")
         self._macro = MacroEnv(self._env, self._perceive, self._space, macro_settings)
 
     def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:

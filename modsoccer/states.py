@@ -1,4 +1,4 @@
-"""Discrete state spaces: a :class:`~modsoccer.percept.Percept` -> one state index per module.
+"""Discrete state spaces: a :class:`~modsoccer.perception.percept.Percept` -> a state per module.
 
 Each object the robot looks at (ball, goal, keeper) is binned by its image position
 {left, centre, right} and size {small, medium, large}; the goal also by its orientation
@@ -11,20 +11,20 @@ The lost side is the one memory an encoder keeps: it is the side of the image (l
 half) where the object's centroid was last seen. Call ``reset()`` at every episode start; until
 an object is first seen in an episode its lost side is ``StateSettings.lost_default``.
 
-Run ``python -m modsoccer.states`` to see which shooting states seeded rollouts visit: with the
-default settings, 150 episodes of at most 250 steps (seed 0) visit 316 of the 319 (99.1 %);
-the three missed pair a far ball with a near goal, rare but not impossible.
+Run ``python -m modsoccer.experiments.diagnostics coverage`` to see which shooting states
+seeded rollouts visit: with the default settings, 150 episodes of at most 250 steps (seed 0)
+visit 316 of the 319 (99.1 %); the three missed pair a far ball with a near goal, rare but not
+impossible.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from modsoccer.percept import Blob, Percept
+from modsoccer.perception.percept import Blob, Percept
 
 POSITIONS: tuple[str, ...] = ("left", "centre", "right")
 SIZES: tuple[str, ...] = ("small", "medium", "large")
@@ -38,10 +38,11 @@ class StateSettings:
 
     The size edges split the object's share of the image area. They were chosen from seeded
     rollouts of ``shoot_avoid`` so that every bin, and almost every shooting state, is visited
-    (``python -m modsoccer.states``), and they mean distances from the camera (medians over
-    rollouts, object whole and centred in the image): the 0.2 m ball covers 2 % of the image at
-    about 1.1 m and 6 % at about 0.7 m (close enough to push it); the goal 4 % at about 2.7 m
-    and 8 % at about 1.7 m; the keeper 2 % at about 1.5 m and 8 % at about 0.7 m.
+    (``python -m modsoccer.experiments.diagnostics coverage``), and they mean distances from
+    the camera (medians over rollouts, object whole and centred in the image): the 0.2 m ball
+    covers 2 % of the image at about 1.1 m and 6 % at about 0.7 m (close enough to push it);
+    the goal 4 % at about 2.7 m and 8 % at about 1.7 m; the keeper 2 % at about 1.5 m and 8 %
+    at about 0.7 m.
 
     Attributes:
         x_edges: Centroid x, as a fraction of the image width, where left ends and where right
@@ -54,7 +55,7 @@ class StateSettings:
             right edge is ``right-facing`` (the robot sees it from the goal's left: the nearer
             post is the left, taller one, and the mouth turns toward the image's right); the
             reverse is ``left-facing``; in between ``front``. Edge heights are measured by
-            :mod:`modsoccer.vision` over the goal's outermost columns.
+            :mod:`modsoccer.perception.vision` over the goal's outermost columns.
         position_margin: Hysteresis of the position bins, as a fraction of the image width: a
             seen object keeps its position bin until its centroid passes the edge by this much.
         size_margin: Hysteresis of the size bins, relative to the edge (0.15: a ball that is
@@ -297,111 +298,3 @@ class ShootingSpace(CompositeSpace):
 def shoot_avoid_space(settings: StateSettings | None = None) -> CompositeSpace:
     """The coordinated task's space: shooting x avoiding = 319 x 11 = 3509 states."""
     return CompositeSpace(ShootingSpace(settings), AvoidingSpace(settings))
-
-
-# ------------------------------------------------------------------------------- coverage
-@dataclass(frozen=True)
-class Coverage:
-    """Which states of a space seeded rollouts visited.
-
-    Attributes:
-        n: Number of states in the space.
-        counts: Visits per state (frames encoded into it).
-        frames: Frames encoded in all.
-
-    """
-
-    n: int
-    counts: tuple[int, ...]
-    frames: int
-
-    @property
-    def visited(self) -> int:
-        """States visited at least once."""
-        return sum(c > 0 for c in self.counts)
-
-    @property
-    def share(self) -> float:
-        """Share of the states visited at least once."""
-        return self.visited / self.n
-
-
-def coverage(
-    space: StateSpace | None = None,
-    episodes: int = 150,
-    steps: int = 250,
-    seed: int = 0,
-    chase_share: float = 0.3,
-    hold: float = 5.0,
-    task: str = "shoot_avoid",
-) -> Coverage:
-    """Encode every frame of seeded rollouts and count the states visited.
-
-    The rollouts drive with a mix: every step, with probability ``1 / hold``, a new mode is
-    drawn, the scripted chase policy (probability ``chase_share``) or one uniformly random
-    primitive, and it is kept until the next draw. Held primitives carry the car across the
-    field, where per-step random ones only jitter it; chasing brings ball and goal close
-    together, which random driving rarely does.
-
-    Args:
-        space: The space to count (default :class:`ShootingSpace`); reset every episode.
-        episodes: Episodes to roll out.
-        steps: Most control steps per episode.
-        seed: Seeds the environment and the policy mix.
-        chase_share: Probability that a drawn mode is the chase policy.
-        hold: Mean number of steps a drawn mode is kept (at least 1).
-        task: The task to roll out.
-
-    """
-    import numpy as np
-
-    import modsoccer
-    from modsoccer import vision
-    from modsoccer.policies import chase_policy
-
-    space = space or ShootingSpace()
-    rng = np.random.default_rng(seed)
-    chase = chase_policy(rng)
-    env = modsoccer.load(task, seed=seed)
-    counts = [0] * space.n
-    frames = 0
-    for _ in range(episodes):
-        timestep = env.reset()
-        space.reset()
-        action: int | None = None  # None: chase
-        for _ in range(steps):
-            counts[space.encode(vision.extract(timestep.observation["camera"]))] += 1
-            frames += 1
-            if timestep.last():
-                break
-            if rng.uniform() < 1.0 / max(hold, 1.0):
-                action = None if rng.uniform() < chase_share else int(rng.integers(7))
-            timestep = env.step(chase(timestep.observation) if action is None else action)
-    return Coverage(n=space.n, counts=tuple(counts), frames=frames)
-
-
-def main(argv: Sequence[str] | None = None) -> None:
-    """Print the share of shooting states that seeded rollouts visit."""
-    parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("--episodes", type=int, default=150)
-    parser.add_argument("--steps", type=int, default=250)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--chase-share", type=float, default=0.3)
-    parser.add_argument("--hold", type=float, default=5.0)
-    parser.add_argument("--missing", action="store_true", help="list the states never visited")
-    args = parser.parse_args(argv)
-    space = ShootingSpace()
-    cov = coverage(space, args.episodes, args.steps, args.seed, args.chase_share, args.hold)
-    print(f"{cov.visited}/{cov.n} shooting states visited ({cov.share:.1%}) in {cov.frames} frames")
-    for name, sub in (("ball", BallSpace()), ("goal", GoalSpace())):
-        part = 0 if name == "ball" else 1
-        seen = {space.decode(i)[part] for i, c in enumerate(cov.counts) if c}
-        print(f"  {name}: {len(seen)}/{sub.n} states visited")
-    if args.missing:
-        for i, c in enumerate(cov.counts):
-            if not c:
-                print("  never:", space.describe(i))
-
-
-if __name__ == "__main__":
-    main()

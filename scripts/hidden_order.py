@@ -31,11 +31,11 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from modsoccer.experiments.bench.hidden import order_selection_speed
 from modsoccer.hidden import DetectionSettings, simulate_arma
 from modsoccer.hidden.arma import KNOWN_PROCESSES as PROCESSES
 from modsoccer.hidden.arma import fast_variances, statsmodels_variances
 from modsoccer.hidden.order import CRITERIA, choose_order
-from modsoccer.hidden.speed import order_selection_speed
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,7 +154,7 @@ def white_noise(args: Args, rng: np.random.Generator) -> dict:
 
 
 def speed(args: Args, rng: np.random.Generator) -> dict:
-    """Phase 3 (:func:`modsoccer.hidden.speed.order_selection_speed`)."""
+    """Phase 3 (:func:`modsoccer.experiments.bench.hidden.order_selection_speed`)."""
     return order_selection_speed(rng)
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 
-from modsoccer import _gl
+from modsoccer.world import gl
 
 # dm_control reads MUJOCO_GL when it is first imported: a bad value must be reported first.
-_gl.require_backend()
+gl.require_backend()
 
 import dm_env  # noqa: E402
 

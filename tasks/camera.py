@@ -13,7 +13,7 @@ from dm_control.composer.observation import observable
 from dm_control.mujoco import engine
 from dm_env import specs
 
-from modsoccer import _gl
+from modsoccer.world import gl
 
 
 def _unlit(physics, scene) -> None:
@@ -41,7 +41,7 @@ def camera(physics, element, height: int, width: int, lit: bool = False) -> engi
         camera_id=camera_id,
         scene_callback=None if lit else _unlit,
     )
-    _gl.track(physics)  # its GL context is freed at exit even if it is never closed
+    gl.track(physics)  # its GL context is freed at exit even if it is never closed
     return cam
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dm_control import composer, mjcf
 
-from modsoccer.assets import mjcf_path
+from modsoccer.world.assets import mjcf_path
 
 
 class _ModelEntity(composer.Entity):

@@ -17,10 +17,10 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
-from modsoccer.actions import PRIMITIVES
 from modsoccer.tasks import keeper as keeper_rule
 from modsoccer.tasks.camera import FastCamera
 from modsoccer.tasks.props import Ball, Car, Field, Goal, Keeper
+from modsoccer.world.actions import PRIMITIVES
 
 FIELD_HALF_LENGTH = 1.8  # metres, centre to goal line (mjcf/field/README.md)
 FIELD_HALF_WIDTH = 1.2  # metres, centre to touch line

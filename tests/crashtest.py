@@ -3,7 +3,7 @@ that was never killed: the guarantee every long job of modsoccer gives (training
 learning, reproduce, sweeps).
 
 A job is a ``modsoccer`` command line run in a subprocess. :func:`kill_and_resume` runs it
-once per crash point with ``MODSOCCER_CRASH_AT`` set (see :mod:`modsoccer.faults`), asserting
+once per crash point with ``MODSOCCER_CRASH_AT`` set (see :mod:`modsoccer.io.faults`), asserting
 that each run really was killed there, then once more to the end; :func:`assert_same_outputs`
 compares two output folders file by file, leaving out only what measures wall-clock time.
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from modsoccer.faults import ENV_VAR
+from modsoccer.io.faults import ENV_VAR
 from modsoccer.learning.checkpoint import load_checkpoint
 
 # What differs between two equal runs: wall-clock times (keys ending in "seconds", and these).

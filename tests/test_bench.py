@@ -7,8 +7,9 @@ import json
 import numpy as np
 
 import modsoccer
-from modsoccer import bench
 from modsoccer.cli import main
+from modsoccer.experiments.bench import world
+from modsoccer.experiments.bench.timing import Stopwatch, best_of
 
 
 def test_bench_json_has_every_figure_and_consistent_ratios(capsys):
@@ -42,8 +43,8 @@ def test_physics_replay_follows_the_loops_trajectory():
     """The recorded controls replayed on the physics give the rollout's own states: the
     physics reference is the physics of the loop being timed."""
     env = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
-    actions = bench._rollout_actions(40)
-    episodes = bench._record_controls(env, actions)
+    actions = world.rollout_actions(40)
+    episodes = world.record_controls(env, actions)
     assert sum(len(c) for _, c in episodes) == 40
     env.reset()
     physics = env.physics
@@ -64,3 +65,15 @@ def test_physics_replay_follows_the_loops_trajectory():
     q = int(env2.task._car_qpos)
     car = slice(q, q + 2)  # the car's x, y
     assert np.allclose(np.array(qpos_after)[:, car], np.array(driven)[:, car], atol=1e-3)
+
+
+def test_stopwatch_adds_up_its_blocks_and_best_of_keeps_the_least():
+    ticks = iter([0.0, 1.0, 5.0, 7.0])
+    watch = Stopwatch(lambda: next(ticks))
+    with watch:
+        pass
+    with watch:
+        pass
+    assert watch.seconds == 3.0
+    times = iter([3.0, 1.0, 2.0])
+    assert best_of(3, lambda: next(times)) == 1.0

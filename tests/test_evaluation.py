@@ -7,13 +7,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from modsoccer.evaluation import (
+from modsoccer.behaviours.evaluation import (
     EpisodeResult,
     episode_end,
     run_episode,
     steps_to_goal,
     summarise,
 )
+from modsoccer.control.episodes import macro_episode, scripted_episode
 
 
 class Chain:
@@ -41,6 +42,75 @@ class Chain:
             last=done,
             discount=0.0 if done else 1.0,
         )
+
+
+class Logged(Chain):
+    """:class:`Chain` that logs every call into it."""
+
+    def __init__(self, log: list) -> None:
+        self.log = log
+
+    def reset(self) -> int:
+        self.log.append("reset")
+        return super().reset()
+
+    def step(self, action: int):
+        self.log.append(("step", action))
+        return super().step(action)
+
+
+def test_macro_episode_decides_notes_and_steps_in_that_order_until_the_last_step():
+    log: list = []
+
+    class Remembering:
+        def begin_episode(self):
+            log.append("begin")
+
+        def __call__(self, s):
+            log.append(("act", s))
+            return 10 + s
+
+    decisions = list(
+        macro_episode(Logged(log), Remembering(), lambda s, a: log.append(("before", s, a)))
+    )
+    assert [(d.state, d.action, d.step.k) for d in decisions] == [
+        (0, 10, 2),
+        (1, 11, 3),
+        (2, 12, 4),
+    ]
+    assert decisions[-1].step.last and not any(d.step.last for d in decisions[:-1])
+    assert log[:5] == ["reset", "begin", ("act", 0), ("before", 0, 10), ("step", 10)]
+    assert log[-3:] == [("act", 2), ("before", 2, 12), ("step", 12)]
+    log.clear()
+    chain = Logged(log)
+    start = chain.reset()
+    list(macro_episode(chain, lambda s: 0, state=start))
+    assert log.count("reset") == 1  # the caller's own reset: none more
+
+
+def test_scripted_episode_yields_the_reset_then_each_primitive():
+    class Env:
+        def __init__(self):
+            self.calls = []
+
+        def reset(self):
+            self.calls.append("reset")
+            self.t = 0
+            return SimpleNamespace(observation=0, last=lambda: False)
+
+        def step(self, action):
+            self.calls.append(("step", action))
+            self.t += 1
+            return SimpleNamespace(observation=self.t, last=lambda t=self.t: t == 3)
+
+    env = Env()
+    seen = []
+    timesteps = list(scripted_episode(env, lambda obs: obs + 5, lambda ts, a: seen.append(a)))
+    assert [ts.observation for ts in timesteps] == [0, 1, 2, 3]
+    assert env.calls == ["reset", ("step", 5), ("step", 6), ("step", 7)] and seen == [5, 6, 7]
+    first = env.reset()
+    assert len(list(scripted_episode(env, lambda obs: 0, first=first))) == 4
+    assert env.calls.count("reset") == 2
 
 
 def test_steps_to_goal_are_the_primitives_left_from_each_state():
@@ -92,7 +162,7 @@ def test_no_collision_figures_without_a_keeper():
 
 
 def test_collisions_are_split_by_whether_the_camera_could_see_the_keeper():
-    from modsoccer.macro import _keeper_bearing
+    from modsoccer.control.macro import _keeper_bearing
 
     car = np.array([0.0, 0.0, np.pi / 2])  # at the origin, facing +y
     ahead = {"car_pose": car, "keeper_pose": np.array([0.1, 1.0, 0.0])}

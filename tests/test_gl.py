@@ -10,7 +10,7 @@ import weakref
 
 import pytest
 
-from modsoccer import _gl
+from modsoccer.world import gl
 
 
 def finder(*present: str):
@@ -19,25 +19,25 @@ def finder(*present: str):
 
 def test_unset_prefers_egl_then_osmesa():
     env: dict[str, str] = {}
-    assert _gl.select_backend(env, finder("EGL", "OSMesa")) == ("egl", None)
+    assert gl.select_backend(env, finder("EGL", "OSMesa")) == ("egl", None)
     assert env["MUJOCO_GL"] == "egl" and env["PYOPENGL_PLATFORM"] == "egl"
     env = {}
-    assert _gl.select_backend(env, finder("OSMesa")) == ("osmesa", None)
+    assert gl.select_backend(env, finder("OSMesa")) == ("osmesa", None)
 
 
 def test_unknown_backend_is_named_in_one_line():
-    backend, problem = _gl.select_backend({"MUJOCO_GL": "glfw"}, finder("EGL"))
+    backend, problem = gl.select_backend({"MUJOCO_GL": "glfw"}, finder("EGL"))
     assert backend is None
     assert "MUJOCO_GL='glfw' is not supported" in problem and "\n" not in problem
 
 
 def test_missing_osmesa_says_what_to_install():
-    backend, problem = _gl.select_backend({"MUJOCO_GL": "osmesa"}, finder("EGL"))
+    backend, problem = gl.select_backend({"MUJOCO_GL": "osmesa"}, finder("EGL"))
     assert backend is None and "libosmesa6" in problem and "\n" not in problem
 
 
 def test_no_gl_at_all_says_what_to_install():
-    _, problem = _gl.select_backend({}, finder())
+    _, problem = gl.select_backend({}, finder())
     assert "libegl1" in problem and "libosmesa6" in problem
 
 
@@ -67,25 +67,25 @@ def test_command_line_exits_2_with_the_message(environ, tmp_path):
 
 def test_pyopengl_platform_alone_picks_the_backend():
     env = {"PYOPENGL_PLATFORM": "osmesa"}
-    assert _gl.select_backend(env, finder("EGL", "OSMesa")) == ("osmesa", None)
+    assert gl.select_backend(env, finder("EGL", "OSMesa")) == ("osmesa", None)
     assert env["MUJOCO_GL"] == "osmesa"
-    _, problem = _gl.select_backend({"PYOPENGL_PLATFORM": "osmesa"}, finder("EGL"))
+    _, problem = gl.select_backend({"PYOPENGL_PLATFORM": "osmesa"}, finder("EGL"))
     assert "PYOPENGL_PLATFORM=osmesa needs libOSMesa" in problem
 
 
 def test_pyopengl_platform_that_contradicts_mujoco_gl_is_named():
     env = {"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "egl"}
-    backend, problem = _gl.select_backend(env, finder("EGL", "OSMesa"))
+    backend, problem = gl.select_backend(env, finder("EGL", "OSMesa"))
     assert backend is None and "\n" not in problem
     assert "PYOPENGL_PLATFORM=egl does not match MUJOCO_GL=osmesa" in problem
-    _, problem = _gl.select_backend({"PYOPENGL_PLATFORM": "glx"}, finder("EGL"))
+    _, problem = gl.select_backend({"PYOPENGL_PLATFORM": "glx"}, finder("EGL"))
     assert "PYOPENGL_PLATFORM=glx does not match MUJOCO_GL=egl" in problem
 
 
 def test_installed_backends_in_order_of_preference():
-    assert _gl.installed_backends(finder("OSMesa", "EGL")) == ("egl", "osmesa")
-    assert _gl.installed_backends(finder("OSMesa")) == ("osmesa",)
-    assert _gl.installed_backends(finder()) == ()
+    assert gl.installed_backends(finder("OSMesa", "EGL")) == ("egl", "osmesa")
+    assert gl.installed_backends(finder("OSMesa")) == ("osmesa",)
+    assert gl.installed_backends(finder()) == ()
 
 
 class FakeContext:
@@ -100,7 +100,7 @@ class FakeContext:
 
 
 def test_exit_hook_frees_only_contexts_on_a_live_thread_of_their_own(monkeypatch):
-    monkeypatch.setattr(_gl, "_tracked", weakref.WeakSet())
+    monkeypatch.setattr(gl, "_tracked", weakref.WeakSet())
     stop = threading.Event()
     live = threading.Thread(target=stop.wait)
     live.start()
@@ -115,8 +115,8 @@ def test_exit_hook_frees_only_contexts_on_a_live_thread_of_their_own(monkeypatch
     }
     try:
         for context in contexts.values():
-            _gl._tracked.add(context)
-        _gl.free_tracked_contexts()
+            gl._tracked.add(context)
+        gl.free_tracked_contexts()
     finally:
         stop.set()
         live.join()
@@ -126,10 +126,10 @@ def test_exit_hook_frees_only_contexts_on_a_live_thread_of_their_own(monkeypatch
 def test_exit_hook_runs_before_concurrent_futures_stops_its_workers():
     # threading runs its exit hooks last registered first.
     hooks = [getattr(h, "func", h) for h in threading._threading_atexits]
-    assert _gl.free_tracked_contexts in hooks
+    assert gl.free_tracked_contexts in hooks
     from concurrent.futures import thread as futures_thread
 
-    assert hooks.index(futures_thread._python_exit) < hooks.index(_gl.free_tracked_contexts)
+    assert hooks.index(futures_thread._python_exit) < hooks.index(gl.free_tracked_contexts)
 
 
 def test_a_context_that_fails_to_free_does_not_stop_the_others(monkeypatch):
@@ -137,15 +137,15 @@ def test_a_context_that_fails_to_free_does_not_stop_the_others(monkeypatch):
         def _free_unconditionally(self):
             raise AssertionError("a patient is still referenced")
 
-    monkeypatch.setattr(_gl, "_tracked", weakref.WeakSet())
+    monkeypatch.setattr(gl, "_tracked", weakref.WeakSet())
     stop = threading.Event()
     live = threading.Thread(target=stop.wait)
     live.start()
     contexts = [Failing(live), FakeContext(live), Failing(live)]
     try:
         for context in contexts:
-            _gl._tracked.add(context)
-        _gl.free_tracked_contexts()  # raises nothing into threading's shutdown
+            gl._tracked.add(context)
+        gl.free_tracked_contexts()  # raises nothing into threading's shutdown
     finally:
         stop.set()
         live.join()

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import modsoccer
+from modsoccer.control.macro import MacroEnv
 from modsoccer.errors import UsageError
-from modsoccer.macro import MacroEnv
-from modsoccer.perception import open_env
+from modsoccer.perception.switch import open_env
 from modsoccer.states import ShootingSpace
 from tests.conftest import CENTRE_START
 
@@ -136,7 +136,7 @@ def test_state_observation_is_the_module_state_of_what_the_camera_sees():
     space = ShootingSpace()
     frames, _, _ = dm_rollout(reference, ACTIONS)
     reference.close()
-    expected = [space.encode(modsoccer.vision.extract(frame)) for frame in frames]
+    expected = [space.encode(modsoccer.perception.vision.extract(frame)) for frame in frames]
     assert states == expected
     assert len(set(states)) > 1
 

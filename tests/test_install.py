@@ -52,7 +52,7 @@ def test_wheel_installs_tasks_and_mjcf_under_the_package(tmp_path):
     )
     code = (
         f"import importlib; [importlib.import_module(p) for p in {packages!r}];"
-        "import modsoccer, modsoccer.tasks, modsoccer.assets as a;"
+        "import modsoccer, modsoccer.tasks, modsoccer.world.assets as a;"
         "p = a.mjcf_path('car');"
         f"assert str(p).startswith(r'{target}'), p;"
         "env = modsoccer.load('shoot', seed=0, render_camera=False); env.reset(); print('ok')"

@@ -7,7 +7,7 @@ import math
 import pytest
 
 import modsoccer
-from modsoccer.macro import MacroEnv, MacroSettings
+from modsoccer.control.macro import MacroEnv, MacroSettings
 from tests.conftest import CENTRE_START
 
 FORWARD, STOP = modsoccer.ACTIONS.index("forward"), modsoccer.ACTIONS.index("stop")

@@ -3,10 +3,10 @@ run's suffix tree, as the learner's evaluation does."""
 
 from __future__ import annotations
 
-from modsoccer.deciders import MappedTableDecider
 from modsoccer.hidden.refine import base_states
 from modsoccer.hidden.suffix import SuffixTreeMapper
 from modsoccer.learning.qtable import QTable
+from modsoccer.outputs.deciders import MappedTableDecider
 from modsoccer.states import AvoidingSpace
 
 

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from modsoccer.assets import MODELS, mjcf_path
+from modsoccer.world.assets import MODELS, mjcf_path
 
 SCENES = [m for m in MODELS if m != "field"]
 

@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 
 import modsoccer
-from modsoccer import _gl, bench, vision
+from modsoccer import vision
+from modsoccer.experiments.bench import world
+from modsoccer.world import gl
 
 ROOT = Path(__file__).resolve().parents[1]
 CURRENT = os.environ["MUJOCO_GL"]  # chosen by modsoccer's import
@@ -45,7 +47,7 @@ print(timestep.observation["camera"].shape)
 
 def require(backend: str) -> None:
     """Skip where the backend's library is missing; in CI, where it must be there, fail."""
-    library = _gl._LIBRARIES[backend][0]
+    library = gl._LIBRARIES[backend][0]
     if ctypes.util.find_library(library) is None:
         message = f"lib{library} is not installed, so MUJOCO_GL={backend} cannot be tested"
         if os.environ.get("CI"):
@@ -143,15 +145,15 @@ def test_rendering_tests_pass_under_the_other_backend():
 
 def test_bench_times_the_robot_frame_under_each_installed_backend():
     require(OTHER)
-    figures = bench.bench_backends(steps=3, repeats=1)
+    figures = world.bench_backends(steps=3, repeats=1)
     assert set(figures) == {"render_ms_egl", "render_ms_osmesa"}
     assert all(ms > 0 for ms in figures.values())
 
 
 def test_bench_names_the_backend_that_fails(monkeypatch):
-    monkeypatch.setattr(_gl, "installed_backends", lambda: ("bogus",))
+    monkeypatch.setattr(gl, "installed_backends", lambda: ("bogus",))
     with pytest.raises(RuntimeError, match="rendering under MUJOCO_GL=bogus failed: .*bogus"):
-        bench.bench_backends(steps=3, repeats=1)
+        world.bench_backends(steps=3, repeats=1)
 
 
 if __name__ == "__main__":

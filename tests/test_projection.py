@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import cv2
 import numpy as np
 import pytest
 
 import modsoccer
-from modsoccer import _projection_kernels as kernels
 from modsoccer import states, vision
-from modsoccer._projection_kernels import fill_hull
-from modsoccer.policies import chase_policy
-from modsoccer.projection import LABELS, Projector
+from modsoccer.control.scripted import chase_policy
+from modsoccer.experiments.diagnostics import compare
+from modsoccer.perception import _kernels as kernels
+from modsoccer.perception._kernels import fill_hull
+from modsoccer.perception.projection import LABELS, Projector
 from modsoccer.tasks.camera import camera, render, segmentation_masks
 from tests.conftest import set_car
 
@@ -23,7 +26,7 @@ W, H = 128, 112
 @pytest.fixture(scope="module")
 def scene():
     """A shoot_avoid world without the camera, and its projector (built before the reset that
-    recompiles the physics, as :mod:`modsoccer.perception` builds it)."""
+    recompiles the physics, as :mod:`modsoccer.perception.switch` builds it)."""
     env = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
     projector = Projector(env)
     env.reset()
@@ -280,7 +283,7 @@ def test_lines_can_be_left_out(scene):
 def test_outline_is_the_hull_of_the_projected_vertices(gtype):
     """The traced outline of a box or a cylinder has, seen from anywhere around it, the
     corners of the hull of its vertices' central projection, in order round it."""
-    from modsoccer import projection as proj
+    from modsoccer.perception import projection as proj
 
     rng = np.random.default_rng(3)
     if gtype == "box":
@@ -312,3 +315,21 @@ def test_outline_is_the_hull_of_the_projected_vertices(gtype):
         # The rest lie on the hull's sides: the loop is the hull's outline.
         area = cv2.contourArea(flat[out[:n]])
         assert area == pytest.approx(cv2.contourArea(flat[hull]), rel=1e-5)
+
+
+def test_agreement_diagnostic_compares_every_frame():
+    result = compare(seeds=(0,), episodes=1, steps=8)
+    assert 0 < result.frames <= 8
+    assert set(result.same) == {"shooting", "avoiding", "composite"}
+    assert all(0 <= n <= result.frames for n in result.same.values())
+    assert set(result.iou) <= set(LABELS) and all(0.8 < v <= 1 for v in result.iou.values())
+
+
+def test_perception_and_states_import_no_later_stage():
+    code = (
+        "import sys, modsoccer.perception.projection, modsoccer.states; "
+        "print(sorted(m for m in sys.modules if m.startswith(('modsoccer.control', "
+        "'modsoccer.learning', 'modsoccer.experiments', 'modsoccer.outputs'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -19,14 +19,14 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 import modsoccer
 from modsoccer.cli import main
-from modsoccer.deciders import module_decider, scripted
+from modsoccer.control.macro import MacroEnv
 from modsoccer.errors import UsageError
 from modsoccer.io import mcap_log
-from modsoccer.macro import MacroEnv
-from modsoccer.overview import OverviewSettings
-from modsoccer.perception import open_env
-from modsoccer.playback import play
-from modsoccer.recording import RecordSettings, record
+from modsoccer.outputs.deciders import module_decider, scripted
+from modsoccer.outputs.overview import OverviewSettings
+from modsoccer.outputs.playback import play
+from modsoccer.outputs.recording import RecordSettings, record
+from modsoccer.perception.switch import open_env
 from modsoccer.states import ShootingSpace
 
 FLAT = OverviewSettings(height=112, width=192, lit=False)  # cheap: the channel, not the look
@@ -88,7 +88,7 @@ def test_macro_hook_sees_the_reset_and_every_primitive():
 
 
 def test_module_run_plays_the_episodes_evaluate_scores(shoot_run):
-    from modsoccer.evaluation import evaluate_run
+    from modsoccer.behaviours.evaluation import evaluate_run
 
     steps = list(play(module_decider(shoot_run, "best"), "shoot", 5, 3))
     ends = [s for s in steps if s.last]
@@ -109,7 +109,7 @@ def test_module_run_plays_the_episodes_evaluate_scores(shoot_run):
 
 
 def test_scripted_policy_plays_as_rollout_does():
-    from modsoccer.rollout import RolloutSettings, rollout
+    from modsoccer.outputs.rollout import RolloutSettings, rollout
 
     steps = list(play(scripted("chase", 9, "shoot"), "shoot", 9, 1))
     assert steps[-1].scored and steps[-1].last  # seed 9's chaser scores, at primitive 73
@@ -368,7 +368,7 @@ def test_the_same_seed_records_the_same_messages(tmp_path):
 
 
 def test_scene_draws_each_object_in_its_own_frame():
-    from modsoccer.scene3d import scene_update
+    from modsoccer.outputs.scene3d import scene_update
 
     env = modsoccer.load("shoot", seed=2, render_camera=False)
     observation = env.reset().observation
@@ -396,12 +396,12 @@ def test_scene_draws_each_object_in_its_own_frame():
 def test_a_registered_method_records_the_modules_and_coordinator_rows(
     shoot_run, tmp_path, monkeypatch
 ):
-    from modsoccer.deciders import METHODS, TableDecider
+    from modsoccer.behaviours.training import load_module_run
+    from modsoccer.outputs.deciders import COORDINATOR_DECIDERS, TableDecider
     from modsoccer.states import shoot_avoid_space
-    from modsoccer.training import load_run
 
     def summation(run_dir, which):  # the shape of what the coordinators register
-        _, q, _ = load_run(run_dir, which)
+        _, q, _ = load_module_run(run_dir, which)
         avoid = np.linspace(-0.3, 0.0, 77).reshape(11, 7)
         table = np.repeat(q.values, 11, axis=0) + np.tile(avoid, (q.values.shape[0], 1))
 
@@ -410,7 +410,7 @@ def test_a_registered_method_records_the_modules_and_coordinator_rows(
 
         return TableDecider("summation", shoot_avoid_space(), table, rows, seconds=2.0)
 
-    monkeypatch.setitem(METHODS, "summation", summation)
+    monkeypatch.setitem(COORDINATOR_DECIDERS, "summation", summation)
     out = tmp_path / "sum.mcap"
     args = ["record", "--task", "shoot_avoid", "--run", str(shoot_run), "--method", "summation"]
     assert main([*args, "--no-overview", "--out", str(out)]) == 0

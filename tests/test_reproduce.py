@@ -123,6 +123,18 @@ def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whol
     )
 
 
+def test_the_same_experiment_twice_writes_byte_identical_tables(whole, tmp_path):
+    """Same seeds, same tables, byte for byte, on one machine: wall seconds are kept out of
+    the CSV tables (the report shows them).
+    """
+    again = modsoccer(reproduce(tmp_path, "again"))
+    assert again.returncode == 0, again.stderr[-2000:]
+    for table in ("table1.csv", "table2.csv"):
+        assert (tmp_path / "again" / table).read_bytes() == (
+            whole[0] / "whole" / table
+        ).read_bytes(), table
+
+
 def test_a_preset_with_a_keeper_of_its_own_does_not_take_the_shipped_modules(tmp_path):
     from modsoccer.errors import UsageError
     from modsoccer.experiments.presets import load_preset

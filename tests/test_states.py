@@ -8,7 +8,8 @@ import math
 import pytest
 
 from modsoccer import states
-from modsoccer.percept import Blob, Percept
+from modsoccer.experiments.diagnostics import coverage
+from modsoccer.perception.percept import Blob, Percept
 
 W, H = 128, 112
 S = states.StateSettings()
@@ -197,7 +198,7 @@ def test_bad_settings_are_refused_by_name(field, value, message):
 
 
 def test_coverage_counts_every_frame():
-    cov = states.coverage(episodes=2, steps=15, seed=3)
+    cov = coverage(episodes=2, steps=15, seed=3)
     assert cov.n == 319 and sum(cov.counts) == cov.frames > 0
     assert 0 < cov.visited <= cov.n and cov.share == cov.visited / 319
 

@@ -19,12 +19,12 @@ from pathlib import Path
 import pytest
 from crashtest import assert_same_outputs, modsoccer
 
+from modsoccer.behaviours.training import settings_for
 from modsoccer.config import override
 from modsoccer.coordination import CoordinationSettings
 from modsoccer.errors import UsageError
-from modsoccer.experiments import reproduce, sweep, sweep_summary
+from modsoccer.experiments import reproduce, sweep, sweep_config, sweep_summary
 from modsoccer.experiments.runner import Outcome
-from modsoccer.training import settings_for
 
 # The smallest sweep that runs every kind of job: both modules trained, a fixed coordinator
 # and modular learning, two values of one of modular learning's settings.
@@ -58,9 +58,9 @@ modular = {steps_episodes = 2}
 """
 
 
-def config(text: str = MICRO, **changes) -> sweep.SweepConfig:
+def config(text: str = MICRO, **changes) -> sweep_config.SweepConfig:
     raw = tomllib.loads(text)
-    return sweep.SweepConfig(**{**raw, **changes})
+    return sweep_config.SweepConfig(**{**raw, **changes})
 
 
 # ---------------------------------------------------------------------------- the plan
@@ -153,7 +153,7 @@ def test_folders_are_named_by_resolved_settings(tmp_path):
 
 def test_points_combine_with_the_grid():
     c = config(points=[{"method.modular.steps": 400}, {"method.modular.steps": 800}])
-    values = sweep.settings_points(c)
+    values = sweep_config.settings_points(c)
     assert len(values) == 4
     assert {v["method.modular.steps"] for v in values} == {400, 800}
     assert c.swept == ("coordination.modular.n_clusters", "method.modular.steps")
@@ -193,13 +193,13 @@ def test_the_cli_refuses_bad_input_with_exit_2(tmp_path, capsys):
 
 
 def test_the_example_in_help_is_a_valid_sweep(tmp_path):
-    c = sweep.SweepConfig(**tomllib.loads(sweep.EXAMPLE_TOML))
+    c = sweep_config.SweepConfig(**tomllib.loads(sweep_config.EXAMPLE_TOML))
     plan = sweep.plan(c, tmp_path)
     modular = {r.setting for r in plan.runs if r.method == "modular"}
     assert len(modular) == 12  # 3 cluster counts x 2 merge distances x 2 perceptions
     trained = [j for j in plan.jobs if j.function.endswith("train_module")]
     assert len(trained) == 3 * 2 * 2  # seeds x modules x perceptions
-    assert "modsoccer sweep --config isodata.toml" in sweep.EXAMPLE
+    assert "modsoccer sweep --config isodata.toml" in sweep_config.EXAMPLE
 
 
 def _runs_of(jobs) -> set:
@@ -223,7 +223,8 @@ def _runs_of(jobs) -> set:
             continue
         for k in items:
             s = override(CoordinationSettings(), {**k["settings"], "method": k["method"]})
-            read = {n: v for n, v in dataclasses.asdict(s).items() if sweep.reads(k["method"], n)}
+            fields = dataclasses.asdict(s).items()
+            read = {n: v for n, v in fields if sweep_config.reads(k["method"], n)}
             runs.add(
                 (
                     k["method"],
@@ -245,7 +246,7 @@ def test_reproduce_is_one_sweep(tmp_path):
     preset = tmp_path / "tiny.toml"
     text = MICRO.split("[grid]")[0].replace('methods = ["summation", "modular"]', "")
     preset.write_text(text.replace("seeds = 1", "seeds = 2"))
-    ours = sweep.plan(sweep.load_config(str(preset)), tmp_path / "sweep").jobs
+    ours = sweep.plan(sweep_config.load_config(str(preset)), tmp_path / "sweep").jobs
     theirs = reproduce.plan(load_preset(str(preset)), tmp_path / "reproduce")
     assert _runs_of(ours) == _runs_of(theirs)
     assert len(_runs_of(ours)) == 2 * 2 + 2 * 6  # per seed: the modules, the six methods

@@ -242,7 +242,7 @@ def test_a_step_before_any_reset_starts_the_episode_as_composer_does():
 
 
 def test_a_runs_keeper_changes_are_the_keeper_of_its_environment():
-    from modsoccer.perception import open_env
+    from modsoccer.perception.switch import open_env
 
     start = StartSettings(keeper_x=(1.0, 1.0), keeper_y=(0.0, 0.0), keeper_yaw_noise=0.0)
     for changes, chases in (({}, True), ({"view_range": 0.5}, False)):
@@ -256,8 +256,8 @@ def test_a_runs_keeper_changes_are_the_keeper_of_its_environment():
 
 
 def test_keeper_changes_are_typed_and_unknown_ones_refused():
+    from modsoccer.behaviours.training import settings_for
     from modsoccer.errors import UsageError
-    from modsoccer.training import settings_for
 
     assert settings_for("avoid", {"keeper.view_range": "1.5"}).keeper == {"view_range": 1.5}
     with pytest.raises(UsageError, match="unknown setting 'keeper.range'"):

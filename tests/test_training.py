@@ -9,9 +9,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from modsoccer.behaviours.training import Trainer, TrainSettings, load_module_run, settings_for
 from modsoccer.cli import main
 from modsoccer.learning.runfolder import CHECKPOINT
-from modsoccer.training import Trainer, TrainSettings, load_run, settings_for
 
 PERCEPTION = "projected"
 
@@ -101,7 +101,7 @@ def test_final_selection_keeps_the_best_re_evaluated_candidate(tmp_path):
     assert [r["curve_score"] for r in selection] == curve_scores[:3]
     (chosen,) = [r for r in selection if r.get("selected")]
     assert chosen["score"] == max(scores) and chosen["curve_score"] < curve_scores[0]
-    _, best, run = load_run(tmp_path / "r", "best")
+    _, best, run = load_module_run(tmp_path / "r", "best")
     assert run["q_steps"] == chosen["steps"]
     again = trainer.evaluate(4, seed=trainer.seeds.select, q=best)
     assert again["mean_steps_to_collision"] == chosen["score"]
@@ -113,7 +113,7 @@ def test_resumed_run_keeps_the_candidates_of_the_selection(tmp_path):
     train(tmp_path / "split", 1200, seed=5, resume=True, **SELECTING)
     runs = [json.loads((tmp_path / d / "run.json").read_text()) for d in ("whole", "split")]
     assert runs[0]["selection"] == runs[1]["selection"]
-    best = [load_run(tmp_path / d, "best")[1] for d in ("whole", "split")]
+    best = [load_module_run(tmp_path / d, "best")[1] for d in ("whole", "split")]
     assert np.array_equal(best[0].values, best[1].values)
 
 
@@ -124,7 +124,7 @@ def test_run_folder_holds_checkpoint_curve_and_metadata(tmp_path):
     run = json.loads((tmp_path / "r" / "run.json").read_text())
     assert run["done"] and run["steps"] >= 600
     assert run["provenance"]["mujoco"] == mujoco.__version__
-    s, q, _ = load_run(tmp_path / "r")
+    s, q, _ = load_module_run(tmp_path / "r")
     assert s.module == "shoot" and q.n_states == 319
 
 

@@ -7,12 +7,12 @@ import pytest
 
 import modsoccer
 from modsoccer.cli import main
-from modsoccer.deciders import scripted
 from modsoccer.io.video import probe
-from modsoccer.overview import Overview, OverviewSettings
-from modsoccer.playback import play
+from modsoccer.outputs.deciders import scripted
+from modsoccer.outputs.overview import Overview, OverviewSettings
+from modsoccer.outputs.playback import play
+from modsoccer.outputs.videos import Composer, VideoSettings
 from modsoccer.tasks.camera import camera, render
-from modsoccer.videos import Composer, VideoSettings
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from modsoccer import vision
-from modsoccer.percept import Percept
+from modsoccer.perception.percept import Percept
 
 H, W = 112, 128
 CARPET = (33, 166, 53)

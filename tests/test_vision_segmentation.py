@@ -1,8 +1,8 @@
 """Colour vision against MuJoCo itself: HSV masks vs the segmentation render of the same camera.
 
 Frames come from seeded rollouts of ``shoot_avoid`` driven by a mix of held random primitives
-and the scripted chase (the same mix as :func:`modsoccer.states.coverage`), so that ball, goal
-and keeper are seen near and far, whole and cut by the image border.
+and the scripted chase (the same mix as :func:`modsoccer.experiments.diagnostics.coverage`),
+so that ball, goal and keeper are seen near and far, whole and cut by the image border.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 
 import modsoccer
 from modsoccer import states, vision
-from modsoccer.policies import chase_policy
+from modsoccer.control.scripted import chase_policy
 from modsoccer.tasks.camera import camera, render, segmentation_masks
 
 EPISODES = 5

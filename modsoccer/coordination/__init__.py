@@ -1,4 +1,5 @@
-"""Coordinating the two behaviour modules in ``shoot_avoid`` (paper, sections 2.2 and 3).
+"""Coordination (paper, sections 2.2 and 3): takes the two modules' Q tables, gives one action
+in ``shoot_avoid``'s composite state, by the method named in :data:`METHODS`.
 
 One file a method: ``only_shooting``, ``summation`` (eq. 2), ``switching`` (eq. 3, both
 priorities), ``relearning`` (eq. 4) and ``modular`` (section 3), which clusters the composite
@@ -10,18 +11,18 @@ learning loop (:func:`learning_loop`).
 from modsoccer.coordination.base import Coordinator, ModuleTables
 from modsoccer.coordination.isodata import ISODATA
 from modsoccer.coordination.learner import (
-    LEARNERS,
-    METHODS,
     CoordinationSettings,
     Evaluator,
     build,
     composite_env,
     learning_loop,
 )
+from modsoccer.coordination.methods import FIXED, LEARNERS, METHODS
 from modsoccer.coordination.modular import Modular, ModularSettings
 from modsoccer.coordination.switching import SwitchingSettings
 
 __all__ = [
+    "FIXED",
     "ISODATA",
     "LEARNERS",
     "METHODS",

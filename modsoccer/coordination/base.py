@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from modsoccer.errors import UsageError
+from modsoccer.learning.runfolder import load_run
 from modsoccer.states import CompositeSpace, shoot_avoid_space
 
 
@@ -50,8 +51,6 @@ class ModuleTables:
     @classmethod
     def from_runs(cls, shoot_run: str | Path, avoid_run: str | Path, which: str = "best"):
         """The tables of two module training runs (``which``: ``best`` or ``last``)."""
-        from modsoccer.learning.runfolder import load_run
-
         tables, source = {}, {}
         for module, folder in (("shoot", shoot_run), ("avoid", avoid_run)):
             run = load_run(folder, which)

@@ -11,7 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from modsoccer.behaviours.evaluation import evaluate_policy
+from modsoccer.behaviours.spec import space_spec
+from modsoccer.control.macro import MacroEnv, MacroSettings
 from modsoccer.coordination.base import Coordinator, ModuleTables
+from modsoccer.coordination.methods import METHODS
 from modsoccer.coordination.modular import Modular, ModularSettings
 from modsoccer.coordination.only_shooting import OnlyShooting
 from modsoccer.coordination.relearning import Relearning
@@ -21,18 +25,9 @@ from modsoccer.errors import UsageError
 from modsoccer.hidden.refine import HiddenStates, HiddenStateSettings, table_policy
 from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
-from modsoccer.macro import MacroSettings
-from modsoccer.perception import keeper_changes
-
-METHODS = (
-    "only_shooting",
-    "summation",
-    "avoidance_switching",
-    "shooting_switching",
-    "relearning",
-    "modular",
-)
-LEARNERS = ("relearning", "modular")
+from modsoccer.perception.switch import check_perception, keeper_changes, open_env
+from modsoccer.states import shoot_avoid_space
+from modsoccer.world.actions import ACTIONS
 
 
 @dataclass(frozen=True)
@@ -81,7 +76,6 @@ class CoordinationSettings(LoopSettings):
         super().check()
         if self.method not in METHODS:
             raise UsageError(f"unknown method {self.method!r}: choose one of {', '.join(METHODS)}")
-        from modsoccer.perception import check_perception
 
         check_perception(self.perception)
 
@@ -109,10 +103,6 @@ def composite_env(
     keeper: dict | None = None,
 ):
     """``shoot_avoid`` seen through the composite state space, one macro-action a step."""
-    from modsoccer.macro import MacroEnv
-    from modsoccer.perception import open_env
-    from modsoccer.states import shoot_avoid_space
-
     env, perceive = open_env(
         "shoot_avoid", seed, perception, keeper=keeper, time_limit=episode_seconds
     )
@@ -151,8 +141,6 @@ class Evaluator:
         """Table 1's metrics of the greedy policy of ``table`` on ``episodes`` of ``seed``
         (through the mapper in ``context`` for a table whose hidden states were split).
         """
-        from modsoccer.evaluation import evaluate_policy
-
         if self._env is None:
             self._env = composite_env(
                 seed, self.perception, self.episode_seconds, self.macro, self.keeper
@@ -200,14 +188,11 @@ class CoordinationLearner(Learner):
         self._base_learns = coordinator.learns()
         self._learns = self._base_learns.tolist()
         if h.enabled:
-            from modsoccer.actions import ACTIONS
-
             space = self.macro.space
             self.hidden = HiddenStates(h, space.n, self.q.n_actions, space.describe, ACTIONS)
         self._evaluate = Evaluator.of(settings)
 
     def spec(self) -> dict:  # noqa: D102
-        from modsoccer.modules import space_spec
 
         return space_spec(self.macro.space)
 

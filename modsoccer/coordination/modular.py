@@ -40,8 +40,8 @@ modules did outside it. Fig. 3's failure follows: from C (re-learning) the robot
 (middle) to A (near) when ``gamma_c^m q_near < gamma_c^n q_middle`` for the ``m > n`` short
 actions it takes to reach A. The values agree on both sides of the border if both count the
 same thing: physical steps. With ``steps(i, s)``, the primitives module ``i``'s greedy policy
-takes from ``s`` to its goal (:func:`modsoccer.evaluation.steps_to_goal`), a module value is
-``q_i(s) = gamma_c^steps(i, s)`` for the per-primitive discount
+takes from ``s`` to its goal (:func:`~modsoccer.behaviours.evaluation.steps_to_goal`), a
+module value is ``q_i(s) = gamma_c^steps(i, s)`` for the per-primitive discount
 
     ln gamma_c = sum_s w_s steps(i, s) ln q_i(s) / sum_s w_s steps(i, s)^2,
 
@@ -59,8 +59,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modsoccer.behaviours.evaluation import steps_to_goal_counts
+from modsoccer.behaviours.spec import MODULES, module_env
 from modsoccer.coordination.base import Coordinator, ModuleTables
+from modsoccer.coordination.isodata import ISODATA
 from modsoccer.errors import UsageError
+from modsoccer.learning.greedy import greedy_policy
 
 SHOOT, AVOID, RELEARN = 0, 1, 2
 AREA_NAMES = ("shoot", "avoid", "relearn")
@@ -138,8 +142,6 @@ def kernel_states(modules: ModuleTables) -> tuple[int, int]:
 
 def areas(modules: ModuleTables, settings: ModularSettings | None = None) -> np.ndarray:
     """Each composite state's area: :data:`SHOOT`, :data:`AVOID` or :data:`RELEARN`."""
-    from modsoccer.coordination.isodata import ISODATA
-
     settings = settings or ModularSettings()
     x = engagement(modules)
     kernels = x[list(kernel_states(modules))]
@@ -249,10 +251,6 @@ def measure_border_discount(
         ``steps(shoot, s)`` of every shooting state (NaN where no rollout passed on its way to
         a goal) and how many decisions each mean is of.
     """
-    from modsoccer.evaluation import steps_to_goal_counts
-    from modsoccer.learning.greedy import greedy_policy
-    from modsoccer.modules import MODULES, module_env
-
     env = module_env(MODULES["shoot"], seed, perception, None, macro)
     steps, counts = steps_to_goal_counts(
         env, greedy_policy(modules.shoot), episodes, modules.shoot.shape[0]

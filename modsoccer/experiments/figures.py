@@ -9,6 +9,17 @@ from pathlib import Path
 
 import numpy as np
 
+import modsoccer
+from modsoccer.experiments.jobs import AREAS
+from modsoccer.io.atomic import atomic_path
+from modsoccer.learning.checkpoint import load_checkpoint
+from modsoccer.learning.qtable import QTable
+from modsoccer.learning.runfolder import read_curve_csv
+from modsoccer.perception.projection import Projector
+from modsoccer.states import shoot_avoid_space
+from modsoccer.tasks.soccer import FIELD_HALF_LENGTH, FIELD_HALF_WIDTH
+from modsoccer.world.actions import ACTIONS
+
 # Fig. 7's four situations (the paper's (a)-(d)): ball and keeper positions, metres, field
 # frame (the target goal's mouth is at x = +1.8).
 PLACEMENTS = {
@@ -21,8 +32,6 @@ AREA_COLOURS = {0: (1.0, 1.0, 1.0), 1: (0.75, 0.75, 0.75), 2: (0.35, 0.35, 0.35)
 
 
 def _save(fig, path: Path) -> None:
-    from modsoccer.io.atomic import atomic_path
-
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=90)
 
@@ -34,8 +43,6 @@ def curves(settings, out: Path, path: Path) -> bool:
     # A Figure of its own, not pyplot's: drawing here must not switch the caller's backend
     # (a notebook's inline figures).
     from matplotlib.figure import Figure
-
-    from modsoccer.learning.runfolder import read_curve_csv
 
     fig = Figure(figsize=(11, 4))
     axes = fig.subplots(1, 2)
@@ -77,11 +84,6 @@ def area_map(area: np.ndarray, ball, keeper, grid: float = 0.08) -> tuple[np.nda
         ``(labels, extent)``: an ``(ny, nx)`` array of areas (-1 where the car cannot stand:
         on the ball or keeper) and the ``(x0, x1, y0, y1)`` the array covers.
     """
-    import modsoccer
-    from modsoccer.projection import Projector
-    from modsoccer.states import shoot_avoid_space
-    from modsoccer.tasks.soccer import FIELD_HALF_LENGTH, FIELD_HALF_WIDTH
-
     env = modsoccer.load("shoot_avoid", seed=0, render_camera=False)
     env.reset()
     task, physics = env.task, env.physics
@@ -121,8 +123,6 @@ def fig7(settings, out: Path, path: Path, seed: int = 0) -> bool:
     # (a notebook's inline figures).
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
-
-    from modsoccer.experiments.jobs import AREAS
 
     file = out / f"seed{seed}" / "modular" / AREAS
     if not file.is_file():
@@ -164,10 +164,6 @@ def fig8(settings, out: Path, path: Path) -> bool:
     # A Figure of its own, not pyplot's: drawing here must not switch the caller's backend
     # (a notebook's inline figures).
     from matplotlib.figure import Figure
-
-    from modsoccer.actions import ACTIONS
-    from modsoccer.learning.checkpoint import load_checkpoint
-    from modsoccer.learning.qtable import QTable
 
     for seed in range(settings.seeds):
         for method in ("modular_hidden", "relearning_hidden"):

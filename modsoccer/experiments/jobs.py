@@ -10,39 +10,41 @@ backend (local processes or Ray).
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from pathlib import Path
 
 import numpy as np
 
-from modsoccer.errors import UsageError
+import modsoccer
+from modsoccer.behaviours.spec import MODULES
+from modsoccer.behaviours.training import Trainer, settings_for
+from modsoccer.coordination import (
+    Evaluator,
+    build,
+    learning_loop,
+)
+from modsoccer.coordination.modular import measure_border_discount
+from modsoccer.coordination.runs import (
+    EVALUATION,
+    coordination_settings,
+    module_tables,
+    read_result,
+)
+from modsoccer.io.atomic import atomic_path, write_json
+from modsoccer.learning.runfolder import CHECKPOINT, load_run
 
-EVALUATION = "evaluation.json"  # a coordinator's held-out evaluation, in its folder
 AREAS = "areas.npz"  # modular learning's areas and border discount, in its run folder
 
 
 def _write(path: Path, record: dict) -> None:
-    from modsoccer.learning.runfolder import write_json
-
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(path, record)
-
-
-def _read(path: Path) -> dict | None:
-    """A complete result written by :func:`_write`, or ``None`` if there is none yet."""
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def _portable(runs: dict[str, str], out: str) -> dict[str, str]:
     """Module run paths as written in a method's folder ``out``: relative to it (so that an
     experiment's or a sweep's folder can move), but absolute for the runs the package ships.
     """
-    import modsoccer
-
     package = Path(modsoccer.__file__).resolve().parent
     base = Path(out).resolve()
     return {
@@ -53,32 +55,13 @@ def _portable(runs: dict[str, str], out: str) -> dict[str, str]:
     }
 
 
-def coordination_settings(overrides: dict):
-    """:class:`~modsoccer.coordination.CoordinationSettings` with ``overrides`` (nested dicts
-    or dotted names).
-    """
-    from modsoccer.config import override
-    from modsoccer.coordination import CoordinationSettings
-
-    return override(CoordinationSettings(), overrides)
-
-
 def train_module(module: str, seed: int, out: str, overrides: dict | None = None) -> dict:
     """Train (or resume, or return) a behaviour module's run in ``out``."""
-    from modsoccer.learning.runfolder import CHECKPOINT
-    from modsoccer.training import Trainer, settings_for
-
     settings = settings_for(module, overrides or {})
     trainer = Trainer(settings, seed, out)
     if (Path(out) / CHECKPOINT).exists():
         trainer.restore()
     return {"module": module, "seed": seed, "out": out, **trainer.run(progress=False)}
-
-
-def _modules(shoot_run: str, avoid_run: str):
-    from modsoccer.coordination import ModuleTables
-
-    return ModuleTables.from_runs(shoot_run, avoid_run, "best")
 
 
 def evaluate_fixed(
@@ -93,15 +76,13 @@ def evaluate_fixed(
     """Evaluate a coordinator that does not learn, greedily, on held-out episodes; the result
     is ``out/evaluation.json``.
     """
-    from modsoccer.coordination import Evaluator, build
-
     path = Path(out) / EVALUATION
-    done = _read(path)
+    done = read_result(path)
     if done is not None:
         return done
     s = coordination_settings({**settings, "method": method})
     s.check()
-    coordinator = build(method, _modules(shoot_run, avoid_run), s)
+    coordinator = build(method, module_tables(shoot_run, avoid_run), s)
     metrics = Evaluator.of(s)(coordinator.table(), episodes, eval_seed)
     result = {
         **coordinator.record(),
@@ -155,20 +136,15 @@ def learn_method(
     ``which`` table (``last``: what learning ended with; ``best``: the best curve point's) on
     held-out episodes (``out/evaluation.json``).
     """
-    from modsoccer.coordination import Evaluator, build, learning_loop
-    from modsoccer.coordination.modular import measure_border_discount
-    from modsoccer.io.atomic import atomic_path
-    from modsoccer.learning.runfolder import CHECKPOINT, load_run
-
     out_dir = Path(out)
     path = out_dir / EVALUATION
-    done = _read(path)
+    done = read_result(path)
     if done is not None:
         return done
     s = coordination_settings({**settings, "method": method})
-    modules = _modules(shoot_run, avoid_run)
+    modules = module_tables(shoot_run, avoid_run)
     coordinator = build(method, modules, s)
-    record = {"module_steps": {m: modules.source[m]["q_steps"] for m in ("shoot", "avoid")}}
+    record = {"module_steps": {m: modules.source[m]["q_steps"] for m in MODULES}}
     gamma = None
     if method == "modular":
         gamma_c, steps, counts = s.modular.gamma_c, None, None
@@ -214,40 +190,3 @@ def learn_method(
     }
     _write(path, result)
     return result
-
-
-def load_coordinator(method_dir: str | Path, which: str = "best"):
-    """A coordinator of a reproduce run (``DIR/seed<S>/<method>``), as it acts: the
-    coordinator, the table its greedy policy acts on (a learner's ``best`` or ``last`` one),
-    its settings, and the mapper of a table whose hidden states were split (else ``None``).
-    """
-    from modsoccer.coordination import build
-    from modsoccer.learning.runfolder import load_run
-
-    method_dir = Path(method_dir)
-    result = _read(method_dir / EVALUATION)
-    if result is None or "modules" not in result:
-        raise UsageError(f"{method_dir} holds no finished coordinator ({EVALUATION})")
-    method = result["method"]
-    s = coordination_settings({**result["settings"], "method": method})
-    runs = {m: method_dir / p for m, p in result["modules"].items()}  # absolute paths stay
-    modules = _modules(str(runs["shoot"]), str(runs["avoid"]))
-    coordinator = build(method, modules, s)
-    table, mapper = coordinator.table(), None
-    if coordinator.learns_online:
-        run = load_run(method_dir, which)
-        table = run.q.values
-        if run.context:
-            from modsoccer.hidden.suffix import SuffixTreeMapper
-
-            mapper = SuffixTreeMapper.from_arrays(run.context, "mapper")
-    return coordinator, table, s, mapper
-
-
-def check_run_folder(path: str, module: str) -> None:
-    """Refuse, in one line, a module run that is missing or of the wrong module."""
-    from modsoccer.learning.runfolder import load_run
-
-    run = load_run(path, "best")
-    if run.settings.get("module") != module:
-        raise UsageError(f"{path} is not a {module} module's run")

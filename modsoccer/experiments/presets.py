@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from modsoccer.errors import UsageError
+from modsoccer.perception.switch import keeper_changes
 
 PRESETS = ("quick", "paper")
 
@@ -64,8 +65,6 @@ class ReproduceSettings:
 
     def __post_init__(self) -> None:
         if self.keeper:
-            from modsoccer.perception import keeper_changes
-
             object.__setattr__(self, "keeper", keeper_changes(self.keeper))
             if self.modules == "shipped":
                 raise UsageError(

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from modsoccer.errors import UsageError
-from modsoccer.experiments.runner import Job, Outcome, _call_reporting, _one_line
+from modsoccer.experiments.job import Job, Outcome, call_reporting, one_line
 
 # How long a Ctrl-C waits for interrupted tasks to unwind (their files are atomic either way).
 STOP_SECONDS = 30.0
@@ -62,7 +62,7 @@ def start_ray(workers: int | None, address: str | None) -> bool:
         try:
             ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as error:
-            message = f"cannot reach the Ray cluster at {address}: {_one_line(error)}"
+            message = f"cannot reach the Ray cluster at {address}: {one_line(error)}"
             raise UsageError(message) from None
         return True
     # A local instance's workers start from this process's environment: give them its import
@@ -93,7 +93,7 @@ class RayEngine:
         self.slots = workers
         self._started = start_ray(workers, address)
         # No retries: a job that failed fails again; one whose worker died is reported.
-        self._task = self._ray.remote(num_cpus=1, max_retries=0)(_call_reporting)
+        self._task = self._ray.remote(num_cpus=1, max_retries=0)(call_reporting)
 
     def submit(self, job: Job) -> Any:
         """Start ``job`` as a task; its handle is the task's object ref."""
@@ -112,7 +112,7 @@ class RayEngine:
             summary, seconds = self._ray.get(handle)
         except Exception as error:  # noqa: BLE001 - the job's error, or its worker's death
             cause = getattr(error, "cause", None)  # a task's own error, inside Ray's wrapper
-            return Outcome(job.name, False, error=_one_line(cause or error))
+            return Outcome(job.name, False, error=one_line(cause or error))
         return Outcome(job.name, True, summary=summary, seconds=round(seconds, 3))
 
     def stop(self, handles: Sequence[Any] = ()) -> None:

@@ -1,7 +1,7 @@
 """The reproduction's outputs: Table 1 and Table 2 as CSV beside the paper's values, a markdown
 report, and its figures.
 
-What the columns count (:mod:`modsoccer.evaluation`): success of shooting is the share of
+What the columns count (:mod:`modsoccer.behaviours.evaluation`): success of shooting is the share of
 held-out episodes ending in a goal; steps are primitives (0.1 s); steps to collision is all
 primitives over all collisions of a method's episodes, as the paper's Table 1 reports it
 (larger than the steps to shooting because it spans episodes); steps to shooting is the mean
@@ -10,15 +10,20 @@ length of the successful episodes.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from modsoccer.experiments.runner import Outcome
+from modsoccer.coordination.methods import FIXED, LEARNERS, METHODS
+from modsoccer.experiments import figures
+from modsoccer.experiments.job import Outcome
+from modsoccer.experiments.statistics import mean_std
+from modsoccer.io.atomic import atomic_path, write_csv, write_json
 from modsoccer.io.provenance import describe, provenance
+from modsoccer.learning.runfolder import read_curve_csv
+from modsoccer.world.actions import ACTIONS
 
 # The paper's Table 1 (average over 10 runs) and Table 2.
 PAPER_TABLE1 = {
@@ -38,9 +43,31 @@ METRICS = (
     ("steps_to_collision", "mean_steps_to_collision"),
     ("steps_to_shoot", "mean_steps_to_shoot"),
 )
-METHODS = tuple(PAPER_TABLE1)
 # Table 1's columns of ours alone, beside the paper's: where collisions and failures come from.
 EXPLAINING = ("collisions_unseen_pct", "contact_pct", "ball_out_pct", "time_limit_pct")
+
+
+def method_results(outcomes: dict[str, Outcome], seeds: int) -> dict[str, list[dict | None]]:
+    """Each method's evaluation per seed (``None`` where its job failed)."""
+    names = {name.split("/", 1)[1] for name in outcomes if name.count("/") == 1}
+    hidden = tuple(m for m in (f"{m}_hidden" for m in LEARNERS) if m in names)
+    results: dict[str, list[dict | None]] = {m: [] for m in (*FIXED, *LEARNERS, *hidden)}
+    for seed in range(seeds):
+        fixed = outcomes.get(f"seed{seed}/fixed")
+        for method in FIXED:
+            ok = fixed is not None and fixed.ok
+            results[method].append(fixed.summary[method] if ok else None)
+        for method in (*LEARNERS, *hidden):
+            o = outcomes.get(f"seed{seed}/{method}")
+            results[method].append(o.summary if o is not None and o.ok else None)
+    return results
+
+
+WALL_COLUMNS = ("convergence_s", "convergence_s_std")
+
+
+def _without(row: dict, columns: tuple[str, ...]) -> dict:
+    return {k: v for k, v in row.items() if k not in columns}
 
 
 def convergence(curve: list[dict], tol_pct: float) -> dict | None:
@@ -54,14 +81,6 @@ def convergence(curve: list[dict], tol_pct: float) -> dict | None:
             still_changing = i == len(curve) - 1 and last is not None and last > tol_pct
             return None if still_changing else row
     return None
-
-
-def _mean_std(values: list[float | None]) -> tuple[float | None, float | None]:
-    present = [v for v in values if v is not None and not math.isnan(v)]
-    if not present:
-        return None, None
-    std = float(np.std(present, ddof=1)) if len(present) > 1 else 0.0
-    return float(np.mean(present)), std
 
 
 def _interval(differences: list[float]) -> tuple[float, float, float] | None:
@@ -81,9 +100,6 @@ def _fmt(value, digits: int = 1) -> str:
 
 def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, workers: int) -> dict:
     """Write ``table1.csv``, ``table2.csv``, ``report.md`` and the figures; return a summary."""
-    from modsoccer.experiments.reproduce import method_results
-    from modsoccer.learning.runfolder import read_curve_csv, write_json
-
     failed = sorted(name for name, o in outcomes.items() if not o.ok)
     seeds = range(settings.seeds)
     evals = method_results(outcomes, settings.seeds)  # per method, per seed
@@ -92,10 +108,10 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     for method in METHODS:
         row = {"method": method, "runs": sum(e is not None for e in evals[method])}
         for (column, key), paper in zip(METRICS, PAPER_TABLE1[method], strict=True):
-            mean, std = _mean_std([e[key] if e else None for e in evals[method]])
+            mean, std = mean_std([e[key] if e else None for e in evals[method]])
             row |= {column: mean, f"{column}_std": std, f"paper_{column}": paper}
         for key in EXPLAINING:  # ours alone: what explains the paper's columns
-            row[key] = _mean_std([e.get(key) if e else None for e in evals[method]])[0]
+            row[key] = mean_std([e.get(key) if e else None for e in evals[method]])[0]
         table1.append(row)
 
     table2 = []
@@ -118,8 +134,8 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
             "method": method,
             "runs": len(learned),
             "converged_runs": sum(c is not None for c in conv_steps),
-            "learned_steps": _mean_std(budget)[0],
-            "last_policy_change_pct": _mean_std(last_change)[0],
+            "learned_steps": mean_std(budget)[0],
+            "last_policy_change_pct": mean_std(last_change)[0],
         }
         for column, values in (
             ("convergence_steps", conv_steps),
@@ -127,7 +143,7 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
             ("states_learned", learned),
             ("states_total", total),
         ):
-            mean, std = _mean_std(values)
+            mean, std = mean_std(values)
             row |= {column: mean, f"{column}_std": std}
         row["paper_convergence"] = PAPER_TABLE2[method]["convergence"]
         row["paper_states_learned"] = PAPER_TABLE2[method]["states_learned"]
@@ -147,16 +163,17 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
         ]
         differences[column] = _interval([m - r for m, r in pairs])
 
-    _write_csv(out / "table1.csv", table1)
-    _write_csv(out / "table2.csv", table2)
+    write_csv(out / "table1.csv", table1)
+    # Wall seconds differ between equal runs: the report and summary.json show them, and the
+    # CSV tables hold only what the same seeds reproduce byte for byte.
+    write_csv(out / "table2.csv", [_without(row, WALL_COLUMNS) for row in table2])
     hidden = _hidden_comparison(evals, out, settings.seeds)
     if hidden["table3"]:
-        _write_csv(out / "table3.csv", hidden["table3"])
+        write_csv(out / "table3.csv", hidden["table3"])
     figures = _figures(settings, out)
     text = _markdown(settings, table1, table2, differences, seconds, workers, failed, figures)
     if hidden["comparison"]:
         text += _hidden_markdown(hidden)
-    from modsoccer.io.atomic import atomic_path
 
     with atomic_path(out / "report.md") as tmp:
         tmp.write_text(text)
@@ -180,8 +197,6 @@ def _hidden_comparison(evals: dict, out: Path, seeds: int) -> dict:
     """The learners with hidden states against the plain ones (mean over runs), and every
     state they split (Table 3's analogue), from the runs' ``run.json``.
     """
-    from modsoccer.actions import ACTIONS
-
     comparison, table3, detection = [], [], []
     for method in ("relearning", "modular"):
         twin = f"{method}_hidden"
@@ -190,7 +205,7 @@ def _hidden_comparison(evals: dict, out: Path, seeds: int) -> dict:
         for name in (method, twin):
             row = {"method": name}
             for column, key in METRICS:
-                mean, std = _mean_std([e[key] if e else None for e in evals[name]])
+                mean, std = mean_std([e[key] if e else None for e in evals[name]])
                 row |= {column: mean, f"{column}_std": std}
             comparison.append(row)
         for seed in range(seeds):
@@ -276,20 +291,8 @@ def _hidden_markdown(hidden: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    from modsoccer.io.atomic import atomic_path
-
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
-
-
 def _figures(settings, out: Path) -> list[str]:
     """The figures the report shows (each skipped, with its reason, if it cannot be made)."""
-    from modsoccer.experiments import figures
-
     made = []
     makers = (
         ("curves.png", figures.curves),
@@ -464,8 +467,3 @@ def _orderings(table1: list[dict]) -> list[str]:
             line += f"{'; '.join(swapped)}."
         out.append(line)
     return out
-
-
-def load_summary(out: str | Path) -> dict:
-    """The ``summary.json`` of a finished reproduction."""
-    return json.loads((Path(out) / "summary.json").read_text())

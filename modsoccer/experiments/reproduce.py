@@ -25,15 +25,17 @@ import time
 from importlib import resources
 from pathlib import Path
 
+from modsoccer.behaviours.spec import MODULES
+from modsoccer.coordination.methods import FIXED, LEARNERS
 from modsoccer.errors import UsageError
+from modsoccer.experiments import report
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
 from modsoccer.experiments.runner import Job, Outcome, run_jobs
+from modsoccer.io.atomic import write_json
 from modsoccer.io.provenance import warn_versions
 from modsoccer.learning.runfolder import read_run_json
-from modsoccer.modules import MODULES
+from modsoccer.perception.switch import check_perception
 
-FIXED = ("only_shooting", "summation", "avoidance_switching", "shooting_switching")
-LEARNING = ("relearning", "modular")
 JOBS = "modsoccer.experiments.jobs"
 
 
@@ -50,7 +52,7 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
     for seed in range(settings.seeds):
         where = out / f"seed{seed}"
         runs, after = {}, []
-        for module in ("shoot", "avoid"):
+        for module in MODULES:
             shipped = shipped_module(module, seed) if settings.modules == "shipped" else None
             if shipped is not None:
                 runs[module] = str(shipped)
@@ -100,32 +102,13 @@ def learners(settings: ReproduceSettings) -> tuple[str, ...]:
     """The learning runs of a seed: re-learning and modular learning, and with hidden states
     their ``_hidden`` twins.
     """
-    return (*LEARNING, *(f"{m}_hidden" for m in LEARNING if settings.hidden_states))
-
-
-def method_results(outcomes: dict[str, Outcome], seeds: int) -> dict[str, list[dict | None]]:
-    """Each method's evaluation per seed (``None`` where its job failed)."""
-    names = {name.split("/", 1)[1] for name in outcomes if name.count("/") == 1}
-    hidden = tuple(m for m in (f"{m}_hidden" for m in LEARNING) if m in names)
-    results: dict[str, list[dict | None]] = {m: [] for m in (*FIXED, *LEARNING, *hidden)}
-    for seed in range(seeds):
-        fixed = outcomes.get(f"seed{seed}/fixed")
-        for method in FIXED:
-            ok = fixed is not None and fixed.ok
-            results[method].append(fixed.summary[method] if ok else None)
-        for method in (*LEARNING, *hidden):
-            o = outcomes.get(f"seed{seed}/{method}")
-            results[method].append(o.summary if o is not None and o.ok else None)
-    return results
+    return (*LEARNERS, *(f"{m}_hidden" for m in LEARNERS if settings.hidden_states))
 
 
 def reproduce(
     settings: ReproduceSettings, out: str | Path, workers: int = 1, progress: bool = True
 ) -> dict:
     """Run the experiment into ``out`` and write its tables, report and figures."""
-    from modsoccer.experiments import report
-    from modsoccer.learning.runfolder import write_json
-
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder")
@@ -178,8 +161,6 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``modsoccer reproduce``."""
     import os
 
-    from modsoccer.perception import check_perception
-
     settings = load_preset(args.preset)
     changes: dict = {}
     if args.seeds is not None:
@@ -188,8 +169,7 @@ def run(args: argparse.Namespace) -> int:
         check_perception(args.perception)
         changes["coordination"] = {**settings.coordination, "perception": args.perception}
         changes["module"] = {
-            m: {**settings.module.get(m, {}), "perception": args.perception}
-            for m in ("shoot", "avoid")
+            m: {**settings.module.get(m, {}), "perception": args.perception} for m in MODULES
         }
     if args.hidden_states:
         changes["hidden_states"] = True

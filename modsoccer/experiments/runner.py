@@ -15,106 +15,28 @@ on another machine would.
 
 from __future__ import annotations
 
-import importlib
 import multiprocessing
 import time
-import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from multiprocessing.connection import wait
 from typing import Any, Protocol
 
+from tqdm import tqdm
+
 from modsoccer.errors import UsageError
-
-
-@dataclass(frozen=True)
-class Job:
-    """One unit of work.
-
-    Attributes:
-        name: Unique within the experiment, e.g. ``seed3/modular``.
-        function: ``"package.module:function"``, called with ``kwargs`` in a worker.
-        kwargs: JSON-ready keyword arguments.
-        after: Names of the jobs whose outputs it needs; it starts when they have succeeded,
-            and fails without running if one of them failed.
-    """
-
-    name: str
-    function: str
-    kwargs: dict[str, Any] = field(default_factory=dict)
-    after: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """How a job ended.
-
-    Attributes:
-        name: The job's name.
-        ok: It returned.
-        summary: What it returned (``ok``), else ``None``.
-        error: The one-line error (not ``ok``), else ``None``.
-        seconds: Wall seconds it took in its worker.
-    """
-
-    name: str
-    ok: bool
-    summary: dict | None = None
-    error: str | None = None
-    seconds: float = 0.0
-
-
-def call(function: str, kwargs: dict[str, Any]) -> tuple[dict, float]:
-    """Import ``function`` (``"module:name"``) and call it with ``kwargs``; return its summary
-    and the seconds it took.
-    """
-    module, _, name = function.partition(":")
-    start = time.perf_counter()
-    summary = getattr(importlib.import_module(module), name)(**kwargs)
-    return summary, time.perf_counter() - start
-
-
-def _one_line(error: BaseException) -> str:
-    text = " ".join(str(error).split()) or type(error).__name__
-    return f"{type(error).__name__}: {text}" if not isinstance(error, UsageError) else text
-
-
-def _call_reporting(function: str, kwargs: dict[str, Any]) -> tuple[dict, float]:
-    """:func:`call` in a worker, with the traceback folded into the error it raises."""
-    try:
-        return call(function, kwargs)
-    except Exception as error:  # noqa: BLE001 - any job's failure is reported, never fatal
-        where = traceback.extract_tb(error.__traceback__)[-1]
-        raise RuntimeError(f"{_one_line(error)} (at {where.filename}:{where.lineno})") from None
-
-
-def check_jobs(jobs: Sequence[Job]) -> None:
-    """Refuse duplicate names and unknown dependencies, in one line."""
-    names = [job.name for job in jobs]
-    if len(set(names)) != len(names):
-        raise UsageError(f"duplicate job names: {sorted({n for n in names if names.count(n) > 1})}")
-    known = set(names)
-    for job in jobs:
-        missing = [a for a in job.after if a not in known]
-        if missing:
-            raise UsageError(f"job {job.name} waits for unknown jobs {missing}")
-    waits = {job.name: set(job.after) for job in jobs}
-    while waits:  # peel off the jobs nothing blocks; what stays waits in a cycle
-        free = {name for name, after in waits.items() if not after & waits.keys()}
-        if not free:
-            raise UsageError(f"jobs wait for each other in a cycle: {sorted(waits)}")
-        for name in free:
-            del waits[name]
+from modsoccer.experiments.job import Job, Outcome, call_reporting, check_jobs, one_line
+from modsoccer.experiments.ray_backend import RayEngine
 
 
 def _worker(function: str, kwargs: dict[str, Any], conn) -> None:
     """A job's process: run it and send ``("ok", summary, seconds)`` or ``("error", text)``."""
     try:
-        summary, seconds = _call_reporting(function, kwargs)
+        summary, seconds = call_reporting(function, kwargs)
         conn.send(("ok", summary, seconds))
     except KeyboardInterrupt:
         conn.send(("error", "interrupted"))
     except Exception as error:  # noqa: BLE001 - reported to the parent, never lost
-        conn.send(("error", _one_line(error)))
+        conn.send(("error", one_line(error)))
     finally:
         conn.close()
 
@@ -143,8 +65,6 @@ class LocalEngine:
 
     def ready(self, handles: Sequence[Any]) -> list[Any]:
         """Block until at least one job has ended; return the handles of those that have."""
-        from multiprocessing.connection import wait
-
         return wait(handles)
 
     def collect(self, handle: Any, job: Job) -> Outcome:
@@ -200,8 +120,6 @@ def schedule(
     bar over jobs; a failed job is reported and its dependants fail without running. The
     engine is closed at the end; on Ctrl-C it is stopped first and the interrupt raised again.
     """
-    from tqdm import tqdm
-
     check_jobs(jobs)
     pending = {job.name: job for job in jobs}
     outcomes: dict[str, Outcome] = {}
@@ -278,8 +196,6 @@ def run_jobs(
         raise UsageError("--address needs --backend ray")
     check_jobs(jobs)  # before any engine starts
     if backend == "ray":
-        from modsoccer.experiments.ray_backend import RayEngine
-
         engine: Engine = RayEngine(workers, address)
     else:
         engine = LocalEngine(workers or 1)

@@ -10,7 +10,6 @@ policy never changes by more than the sweep's ``convergence_tol_pct`` (as Table 
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -18,7 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from modsoccer.coordination.methods import LEARNERS
+from modsoccer.experiments.report import convergence
+from modsoccer.experiments.statistics import mean_std
+from modsoccer.io.atomic import atomic_path, write_csv, write_json
 from modsoccer.io.provenance import provenance
+from modsoccer.learning.runfolder import read_curve_csv
 
 # Summary entries that are not results of the run: inputs, or records of what it used.
 NOT_METRICS = ("seed", "eval_seed", "episodes", "settings", "modules", "module_steps", "kernels")
@@ -40,9 +44,6 @@ def metrics_of(summary: Mapping[str, Any], prefix: str = "") -> dict[str, float]
 
 
 def _convergence(folder: Path, tol_pct: float) -> dict[str, float]:
-    from modsoccer.experiments.report import convergence
-    from modsoccer.learning.runfolder import read_curve_csv
-
     if not (folder / "curve.csv").is_file():
         return {}
     point = convergence(read_curve_csv(folder / "curve.csv"), tol_pct)
@@ -60,13 +61,11 @@ def results(config, out: Path, runs: Sequence, summaries: Mapping[str, tuple]) -
         runs: Its :class:`~.sweep.Run` s.
         summaries: Run name -> (summary, ``None``) or (``None``, error).
     """
-    from modsoccer.experiments.sweep import LEARNING
-
     rows = []
     for run in runs:
         summary, error = summaries[run.name]
         metrics = metrics_of(summary) if summary is not None else {}
-        if summary is not None and run.method in LEARNING:
+        if summary is not None and run.method in LEARNERS:
             metrics |= _convergence(out / run.name, config.convergence_tol_pct)
         rows.append(
             {
@@ -80,14 +79,6 @@ def results(config, out: Path, runs: Sequence, summaries: Mapping[str, tuple]) -
             }
         )
     return rows
-
-
-def _mean_std(values: list[float]) -> tuple[float | None, float | None]:
-    present = [v for v in values if not math.isnan(v)]
-    if not present:
-        return None, None
-    std = float(np.std(present, ddof=1)) if len(present) > 1 else 0.0
-    return float(np.mean(present)), std
 
 
 def table(rows: Sequence[dict]) -> list[dict]:
@@ -112,7 +103,7 @@ def table(rows: Sequence[dict]) -> list[dict]:
             "std": {},
         }
         for name in names:
-            mean, std = _mean_std([r["metrics"].get(name, math.nan) for r in ok])
+            mean, std = mean_std([r["metrics"].get(name, math.nan) for r in ok])
             entry["mean"][name], entry["std"][name] = mean, std
         out.append(entry)
     return out
@@ -136,7 +127,7 @@ def write_results_csv(path: Path, rows: Sequence[dict], swept: Sequence[str]) ->
         line |= {k: _cell(r["values"].get(k)) for k in swept}
         line |= {"error": _cell(r["error"])} | {k: _cell(r["metrics"].get(k)) for k in names}
         lines.append(line)
-    _write_csv(path, header, lines)
+    write_csv(path, lines, header)
 
 
 def write_summary_csv(path: Path, entries: Sequence[dict], swept: Sequence[str]) -> None:
@@ -151,16 +142,7 @@ def write_summary_csv(path: Path, entries: Sequence[dict], swept: Sequence[str])
         for n in names:
             line |= {n: _cell(e["mean"].get(n)), f"{n}_std": _cell(e["std"].get(n))}
         lines.append(line)
-    _write_csv(path, header, lines)
-
-
-def _write_csv(path: Path, header: list[str], lines: list[dict]) -> None:
-    from modsoccer.io.atomic import atomic_path
-
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=header)
-        writer.writeheader()
-        writer.writerows(lines)
+    write_csv(path, lines, header)
 
 
 def _fmt(mean: float | None, std: float | None) -> str:
@@ -215,8 +197,6 @@ def plot(entries: Sequence[dict], metric: str, against: str, path: Path) -> bool
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from modsoccer.io.atomic import atomic_path
 
     xs = list(dict.fromkeys(e["values"][against] for e in entries if against in e["values"]))
     numeric = all(isinstance(x, int | float) and not isinstance(x, bool) for x in xs)
@@ -273,9 +253,6 @@ def write(
     """Write ``results.csv``, ``summary.csv``, ``summary.md``, ``plot.png`` and
     ``summary.json``; return the summary.
     """
-    from modsoccer.io.atomic import atomic_path
-    from modsoccer.learning.runfolder import write_json
-
     rows = results(config, out, runs, summaries)
     entries = table(rows)
     swept = config.swept

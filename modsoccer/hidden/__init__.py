@@ -1,4 +1,5 @@
-"""Hidden-state detection and state splitting (paper section 4), simulator-free.
+"""Hidden states (paper section 4): takes Q-value time series, gives the states whose ARMA
+order betrays a hidden state, split into ``(s_prev, a_prev, s)``; simulator-free.
 
 ``select_order`` chooses the ARMA order of a series (the paper's AIC, BIC or a
 likelihood-ratio test; a fast Hannan-Rissanen estimator or statsmodels' MLE);

@@ -20,7 +20,7 @@ import numpy as np
 
 from modsoccer.hidden.detection import DetectionSettings, detect_hidden
 from modsoccer.hidden.suffix import SuffixTreeMapper
-from modsoccer.learning.greedy import GreedyPolicy
+from modsoccer.learning.greedy import GreedyPolicy, greedy_policy
 from modsoccer.learning.qtable import QTable
 
 
@@ -237,8 +237,6 @@ def table_policy(
     table (``context``'s, saved with the table as ``mapper/...`` arrays, else ``hidden``'s as
     it is now).
     """
-    from modsoccer.learning.greedy import greedy_policy
-
     if context and "mapper/shape" in context:
         return MappedGreedyPolicy(q, SuffixTreeMapper.from_arrays(context, "mapper"))
     if hidden is not None:

@@ -7,12 +7,16 @@ readers see the old file or the new one, never half of one.
 from __future__ import annotations
 
 import contextlib
+import csv
+import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from modsoccer.errors import UsageError
-from modsoccer.faults import crash_point
+from modsoccer.io.faults import crash_point
 
 PARTIAL_SUFFIX = ".partial"
 
@@ -61,3 +65,28 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if partial.exists():
             partial.unlink()
+
+
+def write_json(path: str | os.PathLike, record: dict) -> None:
+    """Write ``record`` as indented JSON, atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(record, indent=2, default=json_default))
+
+
+def json_default(value):
+    """``json.dumps``' ``default`` for numpy scalars."""
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def write_csv(
+    path: str | os.PathLike, rows: Sequence[dict], fieldnames: Sequence[str] | None = None
+) -> None:
+    """Write ``rows`` as CSV with a header (``fieldnames``, else the first row's keys),
+    atomically; ``None`` is written as an empty cell.
+    """
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(fieldnames or rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)

@@ -1,4 +1,6 @@
-"""The learning core: tabular Q-learning, action selection and checkpoints.
+"""The learning core: takes a learner (its environment, table and rules), gives its Q table
+learned, checkpointed and evaluated: TD updates, exploration, the greedy policy, the one
+learning loop (``loop``, its checkpoint codec ``loop_state``) and run folders.
 
 Pure numpy; it needs neither the simulator nor vision. ``td`` holds the TD errors (paper
 eq. 1) and macro-action discounts, ``qtable`` the Q table of a module, ``exploration``

@@ -1,8 +1,8 @@
 """The one learning loop: tabular Q-learning over macro-actions, checkpointed so that a run
 killed at any moment resumes to exactly the outputs of a run that was not.
 
-It serves every learner of the package: a behaviour module (:mod:`modsoccer.training`), and
-the coordinators that learn (re-learning and modular learning, :mod:`modsoccer.coordination`).
+It serves every learner of the package: a behaviour module (:mod:`modsoccer.behaviours.training`),
+and the coordinators that learn (re-learning and modular learning, :mod:`modsoccer.coordination`).
 What differs between them is a :class:`Learner`: its environment and table, where it learns
 and explores, how it is evaluated. What is the same is here: action selection, the update,
 schedules, the learning curve, the best table, the final selection, checkpoints and outputs.
@@ -40,19 +40,21 @@ from pathlib import Path
 import numpy as np
 
 from modsoccer.errors import UsageError
-from modsoccer.faults import crash_point
+from modsoccer.io.atomic import write_json
+from modsoccer.io.faults import crash_point
 from modsoccer.io.provenance import provenance
 from modsoccer.learning import runfolder
 from modsoccer.learning.checkpoint import load_checkpoint, save_checkpoint
 from modsoccer.learning.exploration import LinearDecay, epsilon_greedy
 from modsoccer.learning.greedy import UnchangedActions
+from modsoccer.learning.loop_state import TableSnapshot, loop_arrays, restore_loop
 from modsoccer.learning.qtable import QTable
 from modsoccer.learning.td import DISCOUNT_MODES, discount_for
 
 RECENT = 100  # training episodes in the curve's moving success rate
 
 TRAIN, SELECT, DONE = 0, 1, 2
-WALL = runfolder.CURVE_NAMES.index("wall_seconds")
+
 PHASES = ("train", "select", "done")
 
 
@@ -234,17 +236,6 @@ class Learner(ABC):
         return {}
 
 
-@dataclass
-class _Table:
-    """A snapshot of a Q table: the best one, or a candidate of the final selection."""
-
-    score: float
-    steps: int
-    values: np.ndarray
-    visits: np.ndarray
-    context: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
-
-
 class LearningLoop:
     """Q-learning of a :class:`Learner` up to a budget; :meth:`run` resumes where it stopped.
 
@@ -287,8 +278,8 @@ class LearningLoop:
         self.recent: list[bool] = []  # outcomes of the last RECENT training episodes
         self.curve: list[list[float]] = []
         self.wall = 0.0
-        self.best: _Table | None = None
-        self.candidates: list[_Table] = []  # the best curve points, best first
+        self.best: TableSnapshot | None = None
+        self.candidates: list[TableSnapshot] = []  # the best curve points, best first
         self.selection: list[dict] = []  # the final selection's scores, as they come
         self.selection_seconds = 0.0
         self._last_greedy: np.ndarray | None = None  # the greedy actions at the last curve point
@@ -438,8 +429,8 @@ class LearningLoop:
             return 0.0
         return 100.0 * float(weights[greedy[:n] != last[:n]].sum() / weights.sum())
 
-    def _snapshot(self, score: float) -> _Table:
-        return _Table(
+    def _snapshot(self, score: float) -> TableSnapshot:
+        return TableSnapshot(
             score, self.steps, self.q.values.copy(), self.q.visits.copy(), self.learner.snapshot()
         )
 
@@ -466,7 +457,7 @@ class LearningLoop:
         i = int(np.argmax([r["score"] for r in self.selection]))
         self.selection[i]["selected"] = True
         chosen = self.candidates[i]
-        self.best = _Table(
+        self.best = TableSnapshot(
             self.selection[i]["score"], chosen.steps, chosen.values, chosen.visits, chosen.context
         )
         self.phase = DONE
@@ -484,42 +475,7 @@ class LearningLoop:
         """Write the checkpoint, then best.npz, the curve and run.json from its state."""
         self.out.mkdir(parents=True, exist_ok=True)
         self.saves += 1
-        env_state = self.learner.macro.env.random_state.get_state()
-        curve = np.array(self.curve, float).reshape(-1, len(runfolder.CURVE_COLUMNS))
-        arrays = dict(self.q.to_arrays())
-        arrays |= {f"learner/{k}": v for k, v in self.learner.state_arrays().items()}
-        if self.learner.hidden is not None:
-            arrays |= self.learner.hidden.to_arrays()
-        arrays |= {
-            "env_rng/key": np.asarray(env_state[1]),
-            "env_rng/misc": np.array([env_state[2], env_state[3]], np.int64),
-            "env_rng/gauss": np.array([env_state[4]]),
-            "loop/counters": np.array(
-                [
-                    self.steps,
-                    self.episodes,
-                    self.updates,
-                    self.phase,
-                    self.next_eval,
-                    self.next_checkpoint,
-                ],
-                np.int64,
-            ),
-            runfolder.SAVES_ARRAY: np.int64(self.saves),
-            "loop/last_greedy": np.array(
-                [] if self._last_greedy is None else self._last_greedy, np.int64
-            ),
-            "loop/recent": np.array(self.recent, bool),
-            # Wall seconds apart from the rest, which equal runs share bit for bit.
-            "loop/curve": np.delete(curve, WALL, axis=1),
-            "loop/curve_wall": curve[:, WALL],
-            "loop/times": np.array([self.wall, self.selection_seconds]),
-            "loop/selection": np.array(
-                [[r["steps"], r["curve_score"], r["score"]] for r in self.selection], float
-            ).reshape(-1, 3),
-        }
-        arrays |= _tables("loop/best", [self.best] if self.best else [])
-        arrays |= _tables("loop/candidates", self.candidates)
+        arrays = loop_arrays(self)
         meta = self._meta()
         save_checkpoint(
             self.out / runfolder.CHECKPOINT,
@@ -549,7 +505,7 @@ class LearningLoop:
                 avoid=self.learner.scores_collisions,
                 selection=self.selection,
             )
-        runfolder.write_json(self.out / runfolder.RUN_JSON, self.run_record())
+        write_json(self.out / runfolder.RUN_JSON, self.run_record())
 
     def run_record(self) -> dict:
         """The ``run.json`` of the run as it stands."""
@@ -593,44 +549,8 @@ class LearningLoop:
             raise UsageError(
                 f"checkpoint {path} was written by an older modsoccer: start a new run"
             )
-        self.q = self.learner.q = QTable.from_arrays(a)
-        if self.learner.hidden is not None:
-            self.learner.hidden.restore(a)
-        self.learner.restore_state(
-            {k.removeprefix("learner/"): v for k, v in a.items() if k.startswith("learner/")}
-        )
+        restore_loop(self, a)
         self.rng = ckpt.rng()
-        misc = a["env_rng/misc"]
-        self.learner.macro.env.random_state.set_state(
-            (
-                "MT19937",
-                a["env_rng/key"].astype(np.uint32),
-                int(misc[0]),
-                int(misc[1]),
-                float(a["env_rng/gauss"][0]),
-            )
-        )
-        (
-            self.steps,
-            self.episodes,
-            self.updates,
-            self.phase,
-            self.next_eval,
-            self.next_checkpoint,
-        ) = (int(v) for v in a["loop/counters"])
-        self.saves = int(a[runfolder.SAVES_ARRAY])
-        self._last_greedy = a["loop/last_greedy"] if len(a["loop/curve"]) else None
-        self.recent = [bool(v) for v in a["loop/recent"]]
-        curve = np.insert(a["loop/curve"], WALL, a["loop/curve_wall"], axis=1)
-        self.curve = [list(map(float, row)) for row in curve]
-        self.wall, self.selection_seconds = (float(v) for v in a["loop/times"])
-        self.selection = [
-            {"steps": int(steps), "curve_score": float(curve), "score": float(score)}
-            for steps, curve, score in a["loop/selection"]
-        ]
-        best = _untables(a, "loop/best")
-        self.best = best[0] if best else None
-        self.candidates = _untables(a, "loop/candidates")
         if self.phase == DONE and self.steps < self.settings.steps:
             # The budget grew: learning goes on, and the selection is made again at its end.
             self.phase, self.selection, self.selection_seconds = TRAIN, [], 0.0
@@ -638,35 +558,3 @@ class LearningLoop:
 
 def _nan(value: float | None) -> float:
     return np.nan if value is None else float(value)
-
-
-def _tables(prefix: str, tables: list[_Table]) -> dict[str, np.ndarray]:
-    """Snapshots as named arrays, one set each (a table that grows by splitting states has
-    snapshots of different sizes).
-    """
-    out = {f"{prefix}/count": np.int64(len(tables))}
-    for i, t in enumerate(tables):
-        out |= {
-            f"{prefix}/{i}/values": t.values,
-            f"{prefix}/{i}/visits": t.visits,
-            f"{prefix}/{i}/meta": np.array([t.score, t.steps], float),
-            **{f"{prefix}/{i}/context/{k}": v for k, v in t.context.items()},
-        }
-    return out
-
-
-def _untables(arrays: dict[str, np.ndarray], prefix: str) -> list[_Table]:
-    tables = []
-    for i in range(int(arrays[f"{prefix}/count"])):
-        score, steps = arrays[f"{prefix}/{i}/meta"]
-        context = f"{prefix}/{i}/context/"
-        tables.append(
-            _Table(
-                float(score),
-                int(steps),
-                arrays[f"{prefix}/{i}/values"],
-                arrays[f"{prefix}/{i}/visits"],
-                {k.removeprefix(context): v for k, v in arrays.items() if k.startswith(context)},
-            )
-        )
-    return tables

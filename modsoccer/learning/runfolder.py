@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from modsoccer.errors import UsageError
+from modsoccer.io.atomic import atomic_path
 from modsoccer.learning.checkpoint import load_checkpoint
 from modsoccer.learning.qtable import QTable
 
@@ -67,8 +68,6 @@ def curve_row(values: list[float]) -> dict[str, Any]:
 
 def write_curve_csv(path: Path, curve: list[list[float]]) -> None:
     """Write the curve as CSV, atomically: a header, then one typed row per point."""
-    from modsoccer.io.atomic import atomic_path
-
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(CURVE_NAMES)
@@ -84,21 +83,6 @@ def read_curve_csv(path: str | Path) -> list[dict[str, Any]]:
             {k: (None if v == "" else kinds.get(k, float)(float(v))) for k, v in row.items()}
             for row in csv.DictReader(f)
         ]
-
-
-def write_json(path: Path, record: dict) -> None:
-    """Write ``record`` as indented JSON, atomically."""
-    from modsoccer.io.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(record, indent=2, default=json_default))
-
-
-def json_default(value):
-    """``json.dumps``' ``default`` for numpy scalars."""
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def read_run_json(run_dir: str | Path) -> dict:
@@ -206,8 +190,6 @@ def plot_curve(
     # (a notebook's inline figures).
     from matplotlib.figure import Figure
     from matplotlib.ticker import FuncFormatter
-
-    from modsoccer.io.atomic import atomic_path
 
     data = np.array(curve, float)
     score = CURVE_NAMES.index("mean_steps_to_collision" if avoid else "success_pct")

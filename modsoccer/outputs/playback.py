@@ -3,80 +3,37 @@ recordings (``modsoccer record``), videos (``modsoccer video``) and analyses con
 
 Two kinds of source act:
 
-- a :class:`Decider` (a learned module, a coordinator) decides once per macro-action from its
-  discrete state. Its episodes run through :class:`modsoccer.macro.MacroEnv`, whose rules
-  (repeat until the state changes, the cap, the stall check) are the learners' own; its
-  ``on_primitive`` hook shows each primitive on the way.
-- a :class:`Scripted` policy (:data:`modsoccer.policies.POLICIES`) decides every primitive from
-  privileged observations; its percepts are encoded into the task's state space for the log.
+- a :class:`~modsoccer.outputs.deciders.Decider` (a learned module, a coordinator) decides once
+  per macro-action from its discrete state. Its episodes run through
+  :class:`modsoccer.control.macro.MacroEnv`, whose rules (repeat until the state changes, the
+  cap, the stall check) are the learners' own; its ``on_primitive`` hook shows each primitive
+  on the way.
+- a :class:`~modsoccer.outputs.deciders.Scripted` policy
+  (:data:`modsoccer.control.scripted.POLICIES`) decides every primitive from privileged
+  observations; its percepts are encoded into the task's state space for the log.
+
+Both play through the one episode loop, :mod:`modsoccer.control.episodes`.
 
 Either way the robot camera is rendered (the image is logged) while the decider sees what it
 was trained with (``camera`` or ``projected`` percepts), and an optional overview camera
-(:mod:`modsoccer.overview`) is rendered at every step.
+(:mod:`modsoccer.outputs.overview`) is rendered at every step.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
-from modsoccer.macro import MacroSettings
-from modsoccer.overview import Overview, OverviewSettings
-from modsoccer.percept import Percept
+from modsoccer.control.episodes import macro_episode, scripted_episode
+from modsoccer.control.macro import MacroEnv
+from modsoccer.outputs.deciders import Decider, Scripted
+from modsoccer.outputs.overview import Overview, OverviewSettings
+from modsoccer.perception.percept import Percept
+from modsoccer.perception.switch import open_env
 from modsoccer.states import AvoidingSpace, CompositeSpace, ShootingSpace, StateSpace
-
-
-class Decider(Protocol):
-    """A learned decider: chooses a macro-action from a discrete state.
-
-    Attributes:
-        name: What it is, for captions and metadata (``shoot module``, ``modular``...).
-        space: The state space its percepts are encoded with (reset every episode).
-        perception: What it was trained with, ``camera`` or ``projected``.
-        macro: When its macro-actions end.
-        seconds: Its episodes' time limit, seconds; ``None`` for the task's.
-        keeper: The changes to the keeper it learned against (empty: the task's own).
-    """
-
-    name: str
-    space: StateSpace
-    perception: str
-    macro: MacroSettings
-    seconds: float | None
-    keeper: dict
-
-    def reset(self) -> None:
-        """Start an episode (the space is reset by the driver)."""
-
-    def act(self, state: int) -> int:
-        """The primitive to repeat from ``state``."""
-
-    def values(self, state: int) -> dict[str, np.ndarray]:
-        """Named action-value rows of ``state`` to log (``{"shoot": ..., "coordinator": ...}``)."""
-
-
-@dataclass
-class Scripted:
-    """A scripted policy, deciding every primitive from privileged observations.
-
-    Attributes:
-        name: Its name in :data:`modsoccer.policies.POLICIES`.
-        policy: Observation -> primitive.
-        space: The task's state space, for the log only: the policy never reads it.
-        perception: How the logged percepts are made.
-        seconds: Episode time limit; ``None`` for the task's.
-        keeper: Changes to the task's keeper (empty: its own).
-    """
-
-    name: str
-    policy: Callable[[Mapping[str, np.ndarray]], int]
-    space: StateSpace
-    perception: str = "camera"
-    seconds: float | None = None
-    keeper: dict = field(default_factory=dict)
+from modsoccer.tasks.camera import camera, render
 
 
 @dataclass(frozen=True)
@@ -150,17 +107,6 @@ def module_parts(space: StateSpace, state: int) -> dict[str, int]:
     return {}
 
 
-def task_space(task: str) -> StateSpace:
-    """The state space a task's percepts are described in: shooting, avoiding or both."""
-    from modsoccer import states
-
-    return {
-        "shoot": states.ShootingSpace,
-        "avoid": states.AvoidingSpace,
-        "shoot_avoid": states.shoot_avoid_space,
-    }[task]()
-
-
 def env_seed(source: Decider | Scripted, seed: int) -> int:
     """The environment's seed: a scripted policy's as ``modsoccer rollout`` draws it (one
     SeedSequence spawned for environment and policy), a decider's ``seed`` itself, as
@@ -190,10 +136,6 @@ def play(
             renders none.
         seconds: Episode time limit; ``None`` for the source's own, else the task's.
     """
-    from modsoccer.macro import MacroEnv
-    from modsoccer.perception import open_env
-    from modsoccer.tasks.camera import camera, render
-
     limit = seconds or source.seconds
     env, perceive = open_env(
         task,
@@ -304,36 +246,33 @@ class _StepBuilder:
         yield from pending
 
 
-def _decided(decider: Decider, macro, recorder: _StepBuilder, episodes: int) -> Iterator[Step]:
+def _decided(
+    decider: Decider, macro: MacroEnv, recorder: _StepBuilder, episodes: int
+) -> Iterator[Step]:
+    def decide(state: int, action: int) -> None:
+        recorder.decide(state, action, decider.values(state))
+
     for _ in range(episodes):
         recorder.begin()
         decider.reset()
         state = macro.reset()
-        yield from recorder.flush()
-        while True:
-            action = decider.act(state)
-            recorder.decide(state, action, decider.values(state))
-            result = macro.step(action)
+        yield from recorder.flush()  # the reset's frame, before the first decision
+        for _ in macro_episode(macro, decider.act, decide, state):
             yield from recorder.flush()  # the macro-action's primitives, rendered as they ran
-            state = result.state
-            if result.last:
-                break
 
 
 def _scripted(
     source: Scripted, env, perceive, recorder: _StepBuilder, episodes: int
 ) -> Iterator[Step]:
     space = source.space
+
+    def decide(timestep, action: int) -> None:
+        recorder.decide(recorder.state, action, {})
+
     for _ in range(episodes):
         recorder.begin()
         space.reset()
-        timestep = env.reset()
-        recorder.primitive(timestep, *_seen(space, perceive, timestep))
-        yield from recorder.flush()
-        while not timestep.last():
-            action = source.policy(timestep.observation)
-            recorder.decide(recorder.state, action, {})
-            timestep = env.step(action)
+        for timestep in scripted_episode(env, source.policy, decide):
             recorder.primitive(timestep, *_seen(space, perceive, timestep))
             yield from recorder.flush()
 

@@ -9,19 +9,20 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from modsoccer.actions import ACTIONS
+from modsoccer.world.actions import ACTIONS
 
-Policy = Callable[[Mapping[str, np.ndarray]], int]
+ScriptedPolicy = Callable[[Mapping[str, np.ndarray]], int]
+"""A scripted policy: a timestep's observation (privileged poses included) -> a primitive."""
 
 TARGET_GOAL_XY = (1.8, 0.0)
 
 
-def random_policy(rng: np.random.Generator) -> Policy:
+def random_policy(rng: np.random.Generator) -> ScriptedPolicy:
     """Uniformly random primitives."""
     return lambda observation: int(rng.integers(len(ACTIONS)))
 
 
-def chase_policy(rng: np.random.Generator, turn_threshold: float = 0.25) -> Policy:
+def chase_policy(rng: np.random.Generator, turn_threshold: float = 0.25) -> ScriptedPolicy:
     """Drive at a point just behind the ball on the goal line's side, then through the ball.
 
     Falls back to random primitives in a task without a ball.
@@ -53,7 +54,7 @@ def chase_policy(rng: np.random.Generator, turn_threshold: float = 0.25) -> Poli
     return act
 
 
-POLICIES: dict[str, Callable[[np.random.Generator], Policy]] = {
+POLICIES: dict[str, Callable[[np.random.Generator], ScriptedPolicy]] = {
     "random": random_policy,
     "chase": chase_policy,
 }

@@ -1,5 +1,6 @@
 """One switch between the two ways of perceiving: ``camera`` (render, then HSV extraction)
-and ``projected`` (the same :class:`~modsoccer.percept.Percept` from poses, no rendering).
+and ``projected`` (the same :class:`~modsoccer.perception.percept.Percept` from poses, no
+rendering).
 
 Every learner and experiment opens its environment through :func:`open_env`, so the setting
 ``perception="camera" | "projected"`` means the same thing everywhere.
@@ -12,8 +13,13 @@ from typing import Any
 
 import dm_env
 
+import modsoccer
+from modsoccer.config import override
 from modsoccer.errors import UsageError
-from modsoccer.percept import Percept
+from modsoccer.perception import vision
+from modsoccer.perception.percept import Percept
+from modsoccer.perception.projection import Projector
+from modsoccer.tasks import KeeperSettings
 
 PERCEPTIONS = ("camera", "projected")
 
@@ -34,9 +40,6 @@ def keeper_settings(changes: Mapping[str, Any] | None):
     Raises:
         UsageError: An unknown field, or a value of the wrong type, in one line.
     """
-    from modsoccer.config import override
-    from modsoccer.tasks import KeeperSettings
-
     return override(KeeperSettings(), dict(changes or {}), "keeper.")
 
 
@@ -71,17 +74,12 @@ def open_env(
     Returns:
         ``(env, perceive)``; call ``perceive(timestep)`` after each reset or step.
     """
-    import modsoccer
-
     check_perception(perception)
     if keeper:
         options["keeper"] = keeper_settings(keeper)
     env = modsoccer.load(task, seed=seed, render_camera=perception == "camera", **options)
     if perception == "camera":
-        from modsoccer import vision
-
         return env, lambda timestep: vision.extract(timestep.observation["camera"])
-    from modsoccer.projection import Projector
 
     # No state reads the carpet lines; leaving them out saves a fifth of the projection.
     projector = Projector(env, lines=False)

@@ -4,10 +4,10 @@ Every object the robot camera can see is a box, a sphere or a cylinder whose pos
 MuJoCo already knows. :class:`Projector` pushes them through the camera's pinhole model,
 rasterises a small label image (one object class per pixel) far to near, the painter's
 algorithm, so that the keeper hides the ball behind it and goals hide what is behind them,
-and measures one blob per class in it exactly as :func:`modsoccer.vision.percept_from_masks`
-measures the camera's masks. The whole frame is one compiled call
-(:mod:`modsoccer._projection_kernels`, numba): tens of microseconds, where the rendered
-path takes milliseconds.
+and measures one blob per class in it exactly as
+:func:`modsoccer.perception.vision.percept_from_masks` measures the camera's masks. The whole
+frame is one compiled call (:mod:`modsoccer.perception._kernels`, numba): tens of
+microseconds, where the rendered path takes milliseconds.
 
 How it matches MuJoCo's renderer:
 
@@ -40,31 +40,33 @@ The blobs are measured on the label image with vision's rules and its default se
 (8-connected pieces, noise pieces dropped, area-weighted centroid, union box, edge heights),
 by run-length connected components over the rows each class covers.
 
-Run ``python -m modsoccer.projection`` to compare the two paths and time this one.
+Run ``python -m modsoccer.experiments.diagnostics agreement`` to compare the two paths (and
+time this one: :func:`modsoccer.experiments.bench.perception.projector_costs`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from modsoccer import _projection_kernels as kernels
-from modsoccer import vision
-from modsoccer.percept import Blob, Lines, Percept
+from modsoccer.perception import _kernels as kernels
+from modsoccer.perception import vision
+from modsoccer.perception.percept import Blob, Lines, Percept
 
 BACKGROUND = 0
 """Label of pixels that show no object: carpet, walls, or nothing."""
 CLASSES: tuple[str, ...] = vision.OBJECTS
-"""Labels ``1 ..``: the objects :mod:`modsoccer.vision` looks for, in the label image."""
+"""Labels ``1 ..``: the objects :mod:`modsoccer.perception.vision` looks for, in the label image."""
 OCCLUDER = len(CLASSES) + 1
 """Label of things that only hide objects: the own goal, the keeper's wheels."""
 LABELS: dict[str, int] = {name: i + 1 for i, name in enumerate(CLASSES)}
 """The label of each object class in :meth:`Projector.labels`."""
 if CLASSES != ("ball", "goal", "keeper", "lines"):  # Projector.percept reads them so
-    raise ImportError(f"modsoccer.projection expects vision.OBJECTS in its order, not {CLASSES}")
+    raise ImportError(
+        f"modsoccer.perception.projection expects vision.OBJECTS in its order, not {CLASSES}"
+    )
 
 # The renderer's sphere is a 28 x 16 mesh inside the true sphere. Measured against MuJoCo's
 # segmentation, its outline holds 0.35 % more than a 24-gon on the true outline circle: the
@@ -194,6 +196,73 @@ def _separating_plane(a: np.ndarray, b: np.ndarray, planes: list, slack: float =
     return None if best is None else best[1:]
 
 
+def _local_points(model, g: int, gtype: int, label: int, size: np.ndarray) -> np.ndarray:
+    """The vertices of a drawn box or cylinder, in the geom's own frame.
+
+    Raises:
+        ValueError: The geom is neither a box nor a cylinder.
+    """
+    if gtype == _BOX:
+        return _box_points(size)
+    if gtype == _CYLINDER:
+        # Occluders need less detail: half the renderer's slices.
+        slices = model.vis.quality.numslices // (1 if label != OCCLUDER else 2)
+        return _cylinder_points(size[0], size[1], max(slices, 8))
+    raise ValueError(
+        f"geom {model.geom(g).name!r} has type {mujoco.mjtGeom(gtype).name}: "
+        "the projector draws boxes, spheres, cylinders and planes only"
+    )
+
+
+def _item_rows(model, data, items: list) -> tuple[list, list, list, list]:
+    """The kernel's rows of the solids, in draw-table order.
+
+    Args:
+        model: The MuJoCo model.
+        data: An mjData of it with the world poses of the static geoms.
+        items: ``(geom, label, type, ground, body, points)`` per solid, body -1 if static.
+
+    Returns:
+        ``(rows, rows_f, edges, planes)``: per item its integer row and its float row (size,
+        pose, bounding sphere), and all items' edges and face planes, in the kernel's
+        layouts.
+    """
+    rows, rows_f, edges, planes = [], [], [], []
+    start = 0
+    for g, label, gtype, ground, body, pts in items:
+        a, b = _solid_edges(gtype, len(pts))
+        row = [0] * kernels.ITEM_INTS
+        row[kernels.I_START], row[kernels.I_COUNT] = start, len(pts)
+        row[kernels.I_LABEL], row[kernels.I_GROUND], row[kernels.I_GEOM] = label, ground, g
+        row[kernels.I_CYLINDER], row[kernels.I_BODY] = gtype == _CYLINDER, body
+        row[kernels.I_EDGES], row[kernels.I_NEDGES] = len(edges), len(a)
+        # Labelled upright moving cylinders (the keeper) are ordered against spheres
+        # exactly.
+        row[kernels.I_UPRIGHT] = body >= 0 and gtype == _CYLINDER and label != OCCLUDER
+        if ground:  # a face on the carpet, in order: no outline to trace
+            edges += [(i, j, 0, 0) for i, j in zip(a.tolist(), b.tolist(), strict=True)]
+        else:
+            faces, outline_edges = _outline_tables(gtype, pts, a, b)
+            row[kernels.I_FACES], row[kernels.I_NFACES] = len(planes), len(faces)
+            outline_edges[:, 2:] += len(planes)
+            edges += outline_edges.tolist()
+            planes += faces.tolist()
+        rows.append(row)
+        # What orders the solids: the distance from the camera to their nearest point,
+        # computed in each solid's frame. Static solids' frames are fixed.
+        size = np.zeros(3)
+        size[: min(3, model.geom_size.shape[1])] = model.geom_size[g]
+        # A sphere round the points, a little large so that rounding never puts a point
+        # outside it.
+        centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+        radius = float(np.linalg.norm(pts - centre, axis=1).max()) * (1 + 1e-9) + 1e-9
+        rows_f.append(
+            np.concatenate([size, data.geom_xpos[g], data.geom_xmat[g], centre, [radius]])
+        )
+        start += len(pts)
+    return rows, rows_f, edges, planes
+
+
 class Projector:
     """The robot camera's percept computed from poses, with no rendering.
 
@@ -247,22 +316,76 @@ class Projector:
         self._build_items(physics)
 
     def _build_items(self, physics) -> None:
+        """Build the kernel's tables and the frame's scratch from the model and the physics'
+        current (initial) state: which geoms are drawn, their vertices, outlines and
+        draw-order data.
+        """
+        model = self._model
+        data = mujoco.MjData(model)
+        data.qpos[:] = physics.data.ptr.qpos
+        mujoco.mj_kinematics(model, data)  # world poses of the static geoms
+        static, dynamic, spheres, faces = self._solids(physics, data)
+        items = list(static)
+        # Solids of one moving body (the keeper and its wheels) keep their arrangement: a
+        # plane between two of them, fixed in the body, says which one hides the other.
+        pairs, pair_planes = [], []
+        for body, geoms in dynamic.items():
+            first = len(items)
+            items += geoms
+            for i, (ga, *_, pa) in enumerate(geoms):
+                for j in range(i + 1, len(geoms)):
+                    gb, pb = geoms[j][0], geoms[j][-1]
+                    plane = _separating_plane(pa, pb, faces[ga] + faces[gb])
+                    if plane is not None:
+                        pairs.append((body, first + i, first + j))
+                        pair_planes.append((*plane[0], plane[1]))
+        rows, rows_f, edges, planes = _item_rows(model, data, items)
+        self._layout = kernels.layout(
+            self.height,
+            self.width,
+            OCCLUDER + 1,
+            sum(len(p) for *_, p in items),
+            len(items),
+            len(spheres),
+            max([len(p) + len(_solid_edges(t, len(p))[0]) for _, _, t, *_, p in items] + [0]),
+            max([len(_solid_faces(t, len(p))) for _, _, t, *_, p in items] + [0]),
+        )
+        ints = [
+            np.array(rows, np.int64).reshape(-1, kernels.ITEM_INTS),
+            np.array(edges, np.int64).reshape(-1, 4),
+            np.array(pairs, np.int64).reshape(-1, 3),
+            np.array([(g, label) for g, label, _ in spheres], np.int64).reshape(-1, 2),
+            self._settings_row(),
+            self._layout,
+        ]
+        floats = [
+            np.array(rows_f).reshape(-1, kernels.ITEM_FLOATS),
+            np.concatenate([p for *_, p in items]) if items else np.zeros((0, 3)),
+            np.array(pair_planes).reshape(-1, 4),
+            np.array([[r] for *_, r in spheres]).reshape(-1, 1),
+            self._camera_row,
+            np.array(planes).reshape(-1, 4),
+        ]
+        self._itab, self._ftab = kernels.pack(ints, floats)
+        self._make_scratch()
+
+    def _drawn_geoms(self, physics):
+        """The geoms the projector draws, with their labels.
+
+        Left out: geoms of groups the renderer hides or fully transparent, the car's own (the
+        car never sees itself, its body being below the view), the carpet (the background),
+        the enclosure, and the carpet lines when the projector draws none.
+
+        Yields:
+            ``(geom, label, body, geom type, size)``.
+        """
         model = self._model
         labels = {
             int(g): LABELS[name]
             for name, ids in self._task.object_geoms(physics).items()
             for g in ids
         }
-        # The car never sees itself (its body is below the view): skip its whole subtree.
         car_root = model.body_rootid[model.cam_bodyid[self._cam]]
-        data = mujoco.MjData(model)
-        data.qpos[:] = physics.data.ptr.qpos
-        mujoco.mj_kinematics(model, data)  # world poses of the static geoms
-
-        static: list[tuple] = []  # (geom, label, type, ground, world points)
-        spheres = []
-        dynamic: dict[int, list] = {}
-        faces: dict[int, list] = {}  # face planes of moving solids, in their body's frame
         for g in range(model.ngeom):
             body, gtype = int(model.geom_bodyid[g]), int(model.geom_type[g])
             if (
@@ -278,21 +401,34 @@ class Projector:
             label = labels.get(g, OCCLUDER)
             if label == LABELS["lines"] and not self._with_lines:
                 continue
-            size = np.array(model.geom_size[g])
+            yield g, label, body, gtype, np.array(model.geom_size[g])
+
+    def _solids(self, physics, data) -> tuple[list, dict, list, dict]:
+        """The drawn geoms sorted by how they move, with their vertices.
+
+        Args:
+            physics: The task's physics.
+            data: An mjData of the model with the world poses of the static geoms.
+
+        Returns:
+            ``(static, dynamic, spheres, faces)``: the static solids as items ``(geom, label,
+            type, ground, -1, world points)``; per moving body, its solids as items ``(geom,
+            label, type, False, body, points in the body's frame)``; the spheres ``(geom,
+            label, radius)``; and per moving solid its face planes in its body's frame.
+
+        Raises:
+            ValueError: A drawn geom is not a box, a sphere or a cylinder.
+        """
+        model = self._model
+        static: list[tuple] = []
+        spheres = []
+        dynamic: dict[int, list] = {}
+        faces: dict[int, list] = {}
+        for g, label, body, gtype, size in self._drawn_geoms(physics):
             if gtype == _SPHERE:
                 spheres.append((g, label, float(size[0])))
                 continue
-            if gtype == _BOX:
-                local = _box_points(size)
-            elif gtype == _CYLINDER:
-                # Occluders need less detail: half the renderer's slices.
-                slices = model.vis.quality.numslices // (1 if label != OCCLUDER else 2)
-                local = _cylinder_points(size[0], size[1], max(slices, 8))
-            else:
-                raise ValueError(
-                    f"geom {model.geom(g).name!r} has type {mujoco.mjtGeom(gtype).name}: "
-                    "the projector draws boxes, spheres, cylinders and planes only"
-                )
+            local = _local_points(model, g, gtype, label, size)
             if model.body_weldid[body] == 0:
                 xmat = data.geom_xmat[g].reshape(3, 3)
                 world = data.geom_xpos[g] + local @ xmat.T
@@ -310,100 +446,32 @@ class Projector:
                 in_body = model.geom_pos[g] + local @ rot.T
                 dynamic.setdefault(body, []).append((g, label, gtype, False, body, in_body))
                 faces[g] = _face_planes(gtype, model.geom_pos[g], rot, size)
+        return static, dynamic, spheres, faces
 
-        items = list(static)
-        # Solids of one moving body (the keeper and its wheels) keep their arrangement: a
-        # plane between two of them, fixed in the body, says which one hides the other.
-        pairs, pair_planes = [], []
-        for body, geoms in dynamic.items():
-            first = len(items)
-            items += geoms
-            for i, (ga, *_, pa) in enumerate(geoms):
-                for j in range(i + 1, len(geoms)):
-                    gb, pb = geoms[j][0], geoms[j][-1]
-                    plane = _separating_plane(pa, pb, faces[ga] + faces[gb])
-                    if plane is not None:
-                        pairs.append((body, first + i, first + j))
-                        pair_planes.append((*plane[0], plane[1]))
-
-        rows, rows_f, edges, planes = [], [], [], []
-        start = 0
-        for g, label, gtype, ground, body, pts in items:
-            a, b = _solid_edges(gtype, len(pts))
-            row = [0] * kernels.ITEM_INTS
-            row[kernels.I_START], row[kernels.I_COUNT] = start, len(pts)
-            row[kernels.I_LABEL], row[kernels.I_GROUND], row[kernels.I_GEOM] = label, ground, g
-            row[kernels.I_CYLINDER], row[kernels.I_BODY] = gtype == _CYLINDER, body
-            row[kernels.I_EDGES], row[kernels.I_NEDGES] = len(edges), len(a)
-            # Labelled upright moving cylinders (the keeper) are ordered against spheres
-            # exactly.
-            row[kernels.I_UPRIGHT] = body >= 0 and gtype == _CYLINDER and label != OCCLUDER
-            if ground:  # a face on the carpet, in order: no outline to trace
-                edges += [(i, j, 0, 0) for i, j in zip(a.tolist(), b.tolist(), strict=True)]
-            else:
-                faces, outline_edges = _outline_tables(gtype, pts, a, b)
-                row[kernels.I_FACES], row[kernels.I_NFACES] = len(planes), len(faces)
-                outline_edges[:, 2:] += len(planes)
-                edges += outline_edges.tolist()
-                planes += faces.tolist()
-            rows.append(row)
-            # What orders the solids: the distance from the camera to their nearest point,
-            # computed in each solid's frame. Static solids' frames are fixed.
-            size = np.zeros(3)
-            size[: min(3, model.geom_size.shape[1])] = model.geom_size[g]
-            # A sphere round the points, a little large so that rounding never puts a point
-            # outside it.
-            centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
-            radius = float(np.linalg.norm(pts - centre, axis=1).max()) * (1 + 1e-9) + 1e-9
-            rows_f.append(
-                np.concatenate([size, data.geom_xpos[g], data.geom_xmat[g], centre, [radius]])
-            )
-            start += len(pts)
-        most = max([len(p) + len(_solid_edges(t, len(p))[0]) for _, _, t, *_, p in items] + [0])
-        self._layout = kernels.layout(
-            self.height,
-            self.width,
-            OCCLUDER + 1,
-            start,
-            len(items),
-            len(spheres),
-            most,
-            max([len(_solid_faces(t, len(p))) for _, _, t, *_, p in items] + [0]),
-        )
-        settings = vision.DEFAULT
-        ints = [
-            np.array(rows, np.int64).reshape(-1, kernels.ITEM_INTS),
-            np.array(edges, np.int64).reshape(-1, 4),
-            np.array(pairs, np.int64).reshape(-1, 3),
-            np.array([(g, label) for g, label, _ in spheres], np.int64).reshape(-1, 2),
-            np.array(
+    def _settings_row(self) -> np.ndarray:
+        """The kernel's integer settings: camera, classes, vision's defaults, sizes."""
+        model, settings = self._model, vision.DEFAULT
+        return np.array(
+            [
                 [
-                    [
-                        self._cam,
-                        len(CLASSES),
-                        settings.min_component_area,
-                        settings.min_blob_area,
-                        settings.edge_columns,
-                        self.height,
-                        self.width,
-                        model.nbody,
-                        model.ngeom,
-                        model.ncam,
-                    ]
+                    self._cam,
+                    len(CLASSES),
+                    settings.min_component_area,
+                    settings.min_blob_area,
+                    settings.edge_columns,
+                    self.height,
+                    self.width,
+                    model.nbody,
+                    model.ngeom,
+                    model.ncam,
                 ]
-            ),
-            self._layout,
-        ]
-        floats = [
-            np.array(rows_f).reshape(-1, kernels.ITEM_FLOATS),
-            np.concatenate([p for *_, p in items]) if items else np.zeros((0, 3)),
-            np.array(pair_planes).reshape(-1, 4),
-            np.array([[r] for *_, r in spheres]).reshape(-1, 1),
-            self._camera_row,
-            np.array(planes).reshape(-1, 4),
-        ]
-        self._itab, self._ftab = kernels.pack(ints, floats)
-        # The frame's scratch, with the label image and the feature rows it writes in front.
+            ]
+        )
+
+    def _make_scratch(self) -> None:
+        """Allocate the frame's scratch, with views of the label image and the feature rows
+        it writes in front.
+        """
         lay = self._layout[0]
         self._work = np.zeros(lay[kernels.L_SIZE], np.int64)
         img = self._work[lay[kernels.L_IMG] : lay[kernels.L_FEAT]].view(np.uint8)
@@ -428,7 +496,7 @@ class Projector:
 
     def masks(self, physics) -> dict[str, np.ndarray]:
         """Boolean (H, W) masks keyed by class (see :data:`CLASSES`); a class not drawn is
-        absent, as :func:`modsoccer.vision.percept_from_masks` expects.
+        absent, as :func:`modsoccer.perception.vision.percept_from_masks` expects.
         """
         feat = self._frame(physics, draw=True)
         img = self._labels
@@ -438,7 +506,9 @@ class Projector:
         }
 
     def percept(self, physics) -> Percept:
-        """What the robot camera would see now, as :func:`modsoccer.vision.extract` says it."""
+        """What the robot camera would see now, as :func:`modsoccer.perception.vision.extract`
+        says it.
+        """
         self._frame(physics)
         # Two short lists rather than the feature table: Python's part of the frame is much
         # of its cost.
@@ -453,7 +523,7 @@ class Projector:
 
     def _frame(self, physics, draw: bool = False) -> np.ndarray:
         """Run the frame kernel: the features (rows by label, see
-        :mod:`modsoccer._projection_kernels`) and, with ``draw``, the label image, into the
+        :mod:`modsoccer.perception._kernels`) and, with ``draw``, the label image, into the
         projector's buffers, both overwritten next call.
         """
         data = physics.data.ptr
@@ -515,205 +585,3 @@ class Projector:
         self._work[kernels.W_XPOS : kernels.W_CAM_XMAT + 1] = offsets
         self._data = data  # the views stay valid as long as this mjData lives
         self._args = (block, self._itab, self._ftab, self._work)
-
-
-# ------------------------------------------------------------------------------- diagnostics
-@dataclass(frozen=True)
-class Comparison:
-    """How the projected path compares with the camera path over seeded rollouts.
-
-    Attributes:
-        frames: Frames compared.
-        same: Frames whose state agrees, per space: ``shooting``, ``avoiding``, and
-            ``composite`` (both).
-        differing: Frames where each factor (``ball``, ``goal``, ``keeper``) differs.
-        confusion: ``(camera state, projected state) -> frames``, for the differing factors.
-        iou: Intersection over union of the label masks with MuJoCo's segmentation, pooled
-            over all frames, per class.
-    """
-
-    frames: int
-    same: dict[str, int]
-    differing: dict[str, int]
-    confusion: dict[tuple[str, str], int]
-    iou: dict[str, float]
-
-
-def compare(
-    seeds: tuple[int, ...] = (0, 1, 2),
-    episodes: int = 4,
-    steps: int = 100,
-    chase_share: float = 0.5,
-    task: str = "shoot_avoid",
-) -> Comparison:
-    """Roll out seeded episodes with the camera on and compare both paths frame by frame.
-
-    Each step follows the scripted chase policy with probability ``chase_share`` and a random
-    primitive otherwise (as :func:`modsoccer.states.coverage` does). States come from
-    :mod:`modsoccer.states`, each path with its own encoders (the lost side is a memory).
-    """
-    from collections import Counter
-
-    import modsoccer
-    from modsoccer import states
-    from modsoccer.policies import chase_policy
-    from modsoccer.tasks.camera import camera, render, segmentation_masks
-
-    same, differing, confusion = Counter(), Counter(), Counter()
-    inter, union = Counter(), Counter()
-    frames = 0
-    for seed in seeds:
-        env = modsoccer.load(task, seed=seed)
-        projector = Projector(env)
-        rng = np.random.default_rng(seed)
-        chase = chase_policy(rng)
-        cam = None
-        for _ in range(episodes):
-            timestep = env.reset()
-            if cam is None:  # the first reset compiles the physics
-                s = env.task.settings
-                cam = camera(env.physics, env.task.car.camera, s.camera_height, s.camera_width)
-                geoms = env.task.object_geoms(env.physics)
-            spaces = [
-                (states.BallSpace(), states.GoalSpace(), states.AvoidingSpace()) for _ in "cp"
-            ]
-            for _ in range(steps):
-                seen = vision.extract(timestep.observation["camera"])
-                projected = projector.percept(env.physics)
-                agree = {}
-                for a, b in zip(*spaces, strict=True):
-                    ia, ib = a.encode(seen), b.encode(projected)
-                    agree[a.name] = ia == ib
-                    if ia != ib:
-                        differing[a.name] += 1
-                        confusion[(a.describe(ia), b.describe(ib))] += 1
-                same["shooting"] += agree["ball"] and agree["goal"]
-                same["avoiding"] += agree["keeper"]
-                same["composite"] += all(agree.values())
-                frames += 1
-                truth = segmentation_masks(render(cam, segmentation=True), geoms)
-                img = projector.labels(env.physics)
-                for name in CLASSES:
-                    mine = img == LABELS[name]
-                    inter[name] += int((truth[name] & mine).sum())
-                    union[name] += int((truth[name] | mine).sum())
-                if timestep.last():
-                    break
-                chasing = rng.uniform() < chase_share
-                action = chase(timestep.observation) if chasing else int(rng.integers(7))
-                timestep = env.step(action)
-        env.close()
-    return Comparison(
-        frames=frames,
-        same=dict(same),
-        differing=dict(differing),
-        confusion=dict(confusion.most_common()),
-        iou={name: inter[name] / union[name] for name in CLASSES if union[name]},
-    )
-
-
-def benchmark(
-    steps: int = 500, seed: int = 0, repeats: int = 3, lines: bool = True
-) -> dict[str, float]:
-    """Per-call cost of the projected path, and the camera-free loop's throughput.
-
-    Costs are best-of-``repeats`` means over the states of a random rollout, in microseconds
-    of this process's CPU time (``time.thread_time``): a neighbour's load on a shared
-    machine then inflates them less.
-    """
-    import time
-
-    import modsoccer
-    from modsoccer import states
-
-    env = modsoccer.load("shoot_avoid", seed=seed, render_camera=False)
-    projector = Projector(env, lines=lines)
-    rng = np.random.default_rng(seed)
-    actions = rng.integers(7, size=steps).tolist()
-    env.reset()  # compiles the physics
-    physics = env.physics
-    recorded = []
-    for action in actions:
-        if env.step(action).last():
-            env.reset()
-        recorded.append(physics.get_state().copy())
-
-    def cost(fn) -> float:
-        best = math.inf
-        for _ in range(repeats):
-            total = 0.0
-            for state in recorded:
-                physics.set_state(state)
-                physics.forward()
-                start = time.thread_time()
-                fn(physics)
-                total += time.thread_time() - start
-            best = min(best, total / len(recorded))
-        return best * 1e6
-
-    masks = []
-    for state in recorded:
-        physics.set_state(state)
-        physics.forward()
-        masks.append(projector.masks(physics))
-    start = time.thread_time()
-    for m in masks:
-        vision.percept_from_masks(m, projector.width, projector.height)
-    from_masks = (time.thread_time() - start) / len(masks) * 1e6
-    space = states.shoot_avoid_space()
-
-    def loop(perceive: bool) -> float:
-        env.reset()
-        space.reset()
-        start = time.thread_time()
-        for action in actions:
-            timestep = env.step(action)
-            if perceive:
-                space.encode(projector.percept(env.physics))
-            if timestep.last():
-                env.reset()
-                space.reset()
-        return (time.thread_time() - start) / len(actions) * 1e6
-
-    result = {"labels_us": cost(projector.labels), "percept_us": cost(projector.percept)}
-    result["percept_from_masks_us"] = from_masks
-    result["env_step_us"] = min(loop(False) for _ in range(repeats))
-    result["loop_us"] = min(loop(True) for _ in range(repeats))
-    result["loop_steps_per_s"] = 1e6 / result["loop_us"]
-    env.close()
-    return result
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Compare the projected path with the camera path, and time it."""
-    import argparse
-    import json
-
-    parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--no-bench", action="store_true", help="skip the timing")
-    parser.add_argument("--no-lines", action="store_true", help="time without the lines")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
-    result = compare(tuple(args.seeds), args.episodes, args.steps)
-    timing = {} if args.no_bench else benchmark(lines=not args.no_lines)
-    if args.json:
-        out = {k: v for k, v in result.__dict__.items() if k != "confusion"}
-        out["confusion"] = [[a, b, n] for (a, b), n in result.confusion.items()]
-        print(json.dumps({**out, "timing": timing}, indent=2))
-        return
-    n = result.frames
-    shares = ", ".join(f"{k} {v / n:.2%}" for k, v in result.same.items())
-    print(f"{n} frames, same state: {shares}")
-    print("differing factor: " + ", ".join(f"{k} {v}" for k, v in result.differing.items()))
-    for (a, b), count in list(result.confusion.items())[:15]:
-        print(f"  {count:4d}  camera {a:32s} projected {b}")
-    print("IoU with segmentation: " + ", ".join(f"{k} {v:.4f}" for k, v in result.iou.items()))
-    for key, value in timing.items():
-        print(f"{key}: {value:.1f}")
-
-
-if __name__ == "__main__":
-    main()

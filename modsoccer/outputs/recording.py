@@ -31,14 +31,19 @@ import json
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+import modsoccer
 from modsoccer.errors import UsageError
+from modsoccer.io.atomic import check_writable
+from modsoccer.io.mcap_log import McapLog, recover
 from modsoccer.io.provenance import provenance
-from modsoccer.overview import OverviewSettings
-from modsoccer.playback import Decider, Scripted, Step
+from modsoccer.outputs.deciders import Decider, Scripted, add_source_arguments, source_from_args
+from modsoccer.outputs.overview import OverviewSettings
+from modsoccer.outputs.playback import Step, env_seed, play
+from modsoccer.outputs.scene3d import scene_update
 
 GAP_NS = 1_000_000_000  # between two episodes on the timeline
 
@@ -161,7 +166,7 @@ def _blob(blob) -> dict | None:
 
 
 def percept_record(percept) -> dict:
-    """A :class:`~modsoccer.percept.Percept` as the ``/percept`` channel's JSON."""
+    """A :class:`~modsoccer.perception.percept.Percept` as the ``/percept`` channel's JSON."""
     lines = percept.lines
     return {
         "width": int(percept.width),
@@ -221,7 +226,7 @@ def _transforms(step: Step, ns: int):
 
 
 class Recorder:
-    """Writes the steps of :func:`modsoccer.playback.play` into an :class:`McapLog`.
+    """Writes the steps of :func:`modsoccer.outputs.playback.play` into an :class:`McapLog`.
 
     Args:
         log: The open MCAP file.
@@ -337,9 +342,6 @@ class Recorder:
 
 def run_metadata(source: Decider | Scripted, task: str, seed: int, episodes: int) -> dict:
     """The ``run`` metadata record: what acted, where, with what, and the versions."""
-    import modsoccer
-    from modsoccer.playback import env_seed
-
     out = {
         "task": task,
         "seed": seed,
@@ -365,9 +367,6 @@ def _scene(task: str):
     """The task's scene for Foxglove's 3D panel, from an environment of its own (shapes and
     the objects' frames do not depend on the episode).
     """
-    import modsoccer
-    from modsoccer.scene3d import scene_update
-
     env = modsoccer.load(task, seed=0, render_camera=False)
     try:
         observation = env.reset().observation  # first: a reset may build a new physics
@@ -394,10 +393,6 @@ def record(
     Returns:
         A summary: episodes, primitives, goals, collisions, messages, the file.
     """
-    import modsoccer
-    from modsoccer.io.mcap_log import McapLog
-    from modsoccer.playback import play
-
     settings = settings or RecordSettings()
     if not 0 <= settings.jpeg_quality <= 100:
         raise UsageError(f"--jpeg-quality must lie in [0, 100], got {settings.jpeg_quality}")
@@ -439,8 +434,6 @@ def record(
 
 def add_parser(subparsers) -> None:
     """Register ``modsoccer record`` and ``modsoccer mcap-recover``."""
-    from modsoccer.deciders import add_source_arguments
-
     d = RecordSettings()
     p = subparsers.add_parser(
         "record",
@@ -488,11 +481,6 @@ def _print(summary: dict, as_json: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``modsoccer record``."""
-    import dataclasses
-
-    from modsoccer.deciders import source_from_args
-    from modsoccer.io.atomic import check_writable
-
     if not 0 <= args.jpeg_quality <= 100:
         raise UsageError(f"--jpeg-quality must lie in [0, 100], got {args.jpeg_quality}")
     if args.chunk_kib < 1:
@@ -502,7 +490,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out)
     source = source_from_args(args)
     overview = None if args.no_overview else OverviewSettings(lit=not args.flat_overview)
-    settings = dataclasses.replace(
+    settings = replace(
         RecordSettings(),
         jpeg_quality=args.jpeg_quality,
         overview=overview,
@@ -515,7 +503,5 @@ def run(args: argparse.Namespace) -> int:
 
 def run_recover(args: argparse.Namespace) -> int:
     """Entry point of ``modsoccer mcap-recover``."""
-    from modsoccer.io.mcap_log import recover
-
     _print({"out": args.out, **recover(args.partial, args.out)}, args.json)
     return 0

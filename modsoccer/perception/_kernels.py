@@ -1,9 +1,9 @@
-"""Compiled per-frame path of :class:`modsoccer.projection.Projector` (numba).
+"""Compiled per-frame path of :class:`modsoccer.perception.projection.Projector` (numba).
 
 One call, :func:`frame`, turns the ``mjData`` poses into the blob features of every object
 class, and the label image when asked: project, clip, order, fill, then measure the blobs as
-:func:`modsoccer.vision.percept_from_masks` does. Everything the model fixes comes packed in
-two flat tables (see :func:`pack`), and all scratch in one preallocated work array (see
+:func:`~modsoccer.perception.vision.percept_from_masks` does. Everything the model fixes comes
+packed in two flat tables (see :func:`pack`), and all scratch in one preallocated work array (see
 :func:`layout`), so that a frame costs one dispatch with four arguments and allocates nothing.
 
 Where the time went, and what it became: a solid wholly in front of the near plane is drawn
@@ -572,7 +572,8 @@ def _pieces(n, box, height, width, settings, work, out):
 
 @numba.njit(cache=True)
 def _measure_spans(spans, height, width, span_cap, label, box, settings, work, out):
-    """One label's blob features, as :func:`modsoccer.vision.blob_from_mask` measures them,
+    """One label's blob features, as :func:`~modsoccer.perception.vision.blob_from_mask` measures
+    them,
     from the span lists (:func:`_cover`).
 
     Each row's runs of the label are its spans, joined where they abut. Connected components

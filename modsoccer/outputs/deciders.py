@@ -1,41 +1,112 @@
 """Who acts in a recording or a video: a learned module's run, a coordinator, or a scripted
 policy; and the command-line options that choose one (``--run DIR [--method M] | --policy P``).
 
-Coordinators register in :data:`METHODS` (``--method M`` with ``--run`` at a reproduce run):
-each entry is a function ``(run_dir, which) -> Decider`` (see :class:`modsoccer.playback.Decider`),
-most simply a :class:`TableDecider` over the composite space whose ``rows`` name one row per
-module and one for the coordinator (``{"shoot", "avoid", "coordinator"}``).
+A :class:`Decider` (a learned module, a coordinator) decides once per macro-action from its
+discrete state; a :class:`Scripted` policy decides every primitive from privileged
+observations. Coordinators register in :data:`COORDINATOR_DECIDERS` (``--method M`` with
+``--run`` at a reproduce run): each entry is a function ``(run_dir, which) -> Decider``, most
+simply a :class:`TableDecider` over the composite space whose ``rows`` name one row per module
+and one for the coordinator (``{"shoot", "avoid", "coordinator"}``).
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
+from modsoccer.behaviours.spec import MODULES, make_space
+from modsoccer.behaviours.training import load_module_run
+from modsoccer.control.macro import MacroSettings
+from modsoccer.control.scripted import POLICIES, ScriptedPolicy
+from modsoccer.coordination.methods import METHODS
+from modsoccer.coordination.runs import load_coordinator
 from modsoccer.errors import UsageError
-from modsoccer.macro import MacroSettings
-from modsoccer.playback import Decider, Scripted, task_space
-from modsoccer.states import StateSpace
+from modsoccer.hidden.refine import MappedGreedyPolicy, base_states
+from modsoccer.learning.greedy import greedy_policy
+from modsoccer.learning.qtable import QTable
+from modsoccer.perception.switch import check_perception
+from modsoccer.states import AvoidingSpace, ShootingSpace, StateSpace, shoot_avoid_space
+from modsoccer.tasks import TASKS
 
-# Coordination methods by name, each ``(run_dir, which) -> Decider``: filled in as the
-# coordinators' run folders land (``register_method``).
-METHODS: dict[str, Callable[[Path, str], Decider]] = {}
+
+class Decider(Protocol):
+    """A learned decider: chooses a macro-action from a discrete state.
+
+    Attributes:
+        name: What it is, for captions and metadata (``shoot module``, ``modular``...).
+        space: The state space its percepts are encoded with (reset every episode).
+        perception: What it was trained with, ``camera`` or ``projected``.
+        macro: When its macro-actions end.
+        seconds: Its episodes' time limit, seconds; ``None`` for the task's.
+        keeper: The changes to the keeper it learned against (empty: the task's own).
+    """
+
+    name: str
+    space: StateSpace
+    perception: str
+    macro: MacroSettings
+    seconds: float | None
+    keeper: dict
+
+    def reset(self) -> None:
+        """Start an episode (the space is reset by the driver)."""
+
+    def act(self, state: int) -> int:
+        """The primitive to repeat from ``state``."""
+
+    def values(self, state: int) -> dict[str, np.ndarray]:
+        """Named action-value rows of ``state`` to log (``{"shoot": ..., "coordinator": ...}``)."""
 
 
-def register_method(name: str, factory: Callable[[Path, str], Decider]) -> None:
+@dataclass
+class Scripted:
+    """A scripted policy, deciding every primitive from privileged observations.
+
+    Attributes:
+        name: Its name in :data:`modsoccer.control.scripted.POLICIES`.
+        policy: Observation -> primitive.
+        space: The task's state space, for the log only: the policy never reads it.
+        perception: How the logged percepts are made.
+        seconds: Episode time limit; ``None`` for the task's.
+        keeper: Changes to the task's keeper (empty: its own).
+    """
+
+    name: str
+    policy: ScriptedPolicy
+    space: StateSpace
+    perception: str = "camera"
+    seconds: float | None = None
+    keeper: dict = field(default_factory=dict)
+
+
+def task_space(task: str) -> StateSpace:
+    """The state space a task's percepts are described in: shooting, avoiding or both."""
+    return {
+        "shoot": ShootingSpace,
+        "avoid": AvoidingSpace,
+        "shoot_avoid": shoot_avoid_space,
+    }[task]()
+
+
+# Deciders of the coordination methods by name, each ``(run_dir, which) -> Decider``: filled
+# in as the coordinators' run folders land (``register_decider``).
+COORDINATOR_DECIDERS: dict[str, Callable[[Path, str], Decider]] = {}
+
+
+def register_decider(name: str, factory: Callable[[Path, str], Decider]) -> None:
     """Make ``--method name`` build its decider with ``factory(run_dir, which)``."""
-    METHODS[name] = factory
+    COORDINATOR_DECIDERS[name] = factory
 
 
 def coordinator_decider(run_dir: Path, which: str, method: str) -> TableDecider:
     """The coordinator ``method`` of a ``modsoccer reproduce`` run: ``run_dir`` is the run's
     seed folder (``DIR/seed<S>``) or the method's own folder in it.
     """
-    from modsoccer.experiments.jobs import load_coordinator
-
     folder = run_dir if (run_dir / "evaluation.json").is_file() else run_dir / method
     coordinator, table, settings, mapper = load_coordinator(folder, which)
     if coordinator.name != method:
@@ -52,8 +123,6 @@ def coordinator_decider(run_dir: Path, which: str, method: str) -> TableDecider:
     }
     if mapper is None:
         return TableDecider(rows=lambda s: coordinator.values(s, table), **options)
-    from modsoccer.hidden.refine import base_states
-
     base = base_states(mapper)
     # A split row is named by its observed state's module rows and its own values.
     return MappedTableDecider(
@@ -62,11 +131,8 @@ def coordinator_decider(run_dir: Path, which: str, method: str) -> TableDecider:
 
 
 def _register_coordinators() -> None:
-
-    from modsoccer.coordination import METHODS as COORDINATORS
-
-    for method in COORDINATORS:
-        register_method(
+    for method in METHODS:
+        register_decider(
             method, lambda run_dir, which, m=method: coordinator_decider(Path(run_dir), which, m)
         )
 
@@ -75,8 +141,8 @@ class TableDecider:
     """A decider that acts greedily on a table of action values over a state space, as
     evaluation does (:class:`modsoccer.learning.greedy.GreedyPolicy`: ties broken by a seeded
     generator, the actions that left the state unchanged set aside). One greedy policy serves
-    all episodes, as in :func:`modsoccer.evaluation.evaluate_run`, so that the same seed plays
-    the episodes evaluation scores.
+    all episodes, as in :func:`modsoccer.behaviours.evaluation.evaluate_run`, so that the same
+    seed plays the episodes evaluation scores.
 
     Args:
         name: What it is, for captions and metadata.
@@ -105,8 +171,6 @@ class TableDecider:
         record: dict | None = None,
         kind: str = "coordinator",
     ) -> None:
-        from modsoccer.learning.greedy import greedy_policy
-
         if table.shape[0] != space.n:
             raise UsageError(f"{name}: a table of {table.shape[0]} states for {space.n} states")
         self.name = name
@@ -142,9 +206,6 @@ class MappedTableDecider(TableDecider):
     """
 
     def __init__(self, mapper, **kwargs) -> None:
-        from modsoccer.hidden.refine import MappedGreedyPolicy
-        from modsoccer.learning.qtable import QTable
-
         table = kwargs["table"]
         space = kwargs["space"]
         if mapper.n_base != space.n or mapper.n_rows != table.shape[0]:
@@ -175,10 +236,7 @@ class MappedTableDecider(TableDecider):
 
 def module_decider(run_dir: str | Path, which: str = "best") -> TableDecider:
     """A behaviour module's training run, acting greedily on its ``which`` Q table."""
-    from modsoccer.modules import MODULES, make_space
-    from modsoccer.training import load_run
-
-    settings, q, run = load_run(run_dir, which)
+    settings, q, run = load_module_run(run_dir, which)
     module = settings.module
     values = q.values
     return TableDecider(
@@ -196,9 +254,9 @@ def module_decider(run_dir: str | Path, which: str = "best") -> TableDecider:
 
 
 def scripted(name: str, seed: int, task: str, perception: str = "camera") -> Scripted:
-    """A scripted policy of :data:`modsoccer.policies.POLICIES`, seeded as ``rollout`` seeds it."""
-    from modsoccer.policies import POLICIES
-
+    """A scripted policy of :data:`modsoccer.control.scripted.POLICIES`, seeded as ``rollout``
+    seeds it.
+    """
     if name not in POLICIES:
         raise UsageError(f"unknown policy {name!r}: choose one of {', '.join(POLICIES)}")
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
@@ -234,9 +292,6 @@ def add_source_arguments(parser: argparse.ArgumentParser) -> None:
 
 def source_from_args(args: argparse.Namespace) -> Decider | Scripted:
     """The decider or scripted policy that ``args`` (see :func:`add_source_arguments`) name."""
-    from modsoccer.perception import check_perception
-    from modsoccer.tasks import TASKS
-
     if args.task not in TASKS:
         raise UsageError(f"unknown task {args.task!r}: choose one of {', '.join(TASKS)}")
     if args.episodes < 1:
@@ -254,10 +309,10 @@ def source_from_args(args: argparse.Namespace) -> Decider | Scripted:
         raise UsageError(f"--run {run_dir} is not a folder")
     if args.method is None:
         source: Decider = module_decider(run_dir, args.which)
-    elif args.method in METHODS:
-        source = METHODS[args.method](run_dir, args.which)
+    elif args.method in COORDINATOR_DECIDERS:
+        source = COORDINATOR_DECIDERS[args.method](run_dir, args.which)
     else:
-        known = ", ".join(sorted(METHODS)) or "none has landed yet"
+        known = ", ".join(sorted(COORDINATOR_DECIDERS)) or "none has landed yet"
         raise UsageError(f"unknown --method {args.method!r}: known are {known}")
     if args.perception is not None:
         source.perception = args.perception

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import os
 import tempfile
-import time
 from pathlib import Path
 
-from modsoccer.experiments.runner import Job, run_jobs
+from modsoccer.experiments.bench.timing import Stopwatch
+from modsoccer.experiments.job import Job
+from modsoccer.experiments.ray_backend import RayEngine, overhead, start_ray
+from modsoccer.experiments.runner import run_jobs, schedule
 
 RUNS = 8
 
@@ -35,26 +37,27 @@ def sweep_jobs(out: Path, runs: int, steps: int) -> list[Job]:
 
 
 def _timed(runs: int, steps: int, workers: int, backend: str = "local") -> float:
+    """Wall seconds of one sweep of ``runs`` runs with ``workers`` workers, in a fresh folder.
+
+    Raises:
+        RuntimeError: A run failed.
+    """
     with tempfile.TemporaryDirectory(prefix="modsoccer-bench-sweep-") as folder:
         jobs = sweep_jobs(Path(folder), runs, steps)
-        start = time.perf_counter()
-        outcomes = run_jobs(jobs, workers, progress=False, backend=backend)
-        seconds = time.perf_counter() - start
+        with Stopwatch() as watch:
+            outcomes = run_jobs(jobs, workers, progress=False, backend=backend)
     failed = [o.error for o in outcomes.values() if not o.ok]
     if failed:
         raise RuntimeError(f"a benchmark run failed: {failed[0]}")
-    return seconds
+    return watch.seconds
 
 
 def _ray_timed(runs: int, steps: int, repeats: int) -> dict:
-    """Ray's start, empty task and shutdown (:func:`~.ray_backend.overhead`), then the best
-    of ``repeats`` sweeps on one local 2-CPU instance (its workers stay up between repeats,
-    as they do between the runs of one sweep).
+    """Ray's start, empty task and shutdown (:func:`~modsoccer.experiments.ray_backend.overhead`),
+    then the best of ``repeats`` sweeps on one local 2-CPU instance (its workers stay up
+    between repeats, as they do between the runs of one sweep).
     """
     import ray
-
-    from modsoccer.experiments.ray_backend import RayEngine, overhead, start_ray
-    from modsoccer.experiments.runner import schedule
 
     out = overhead(workers=2)
     start_ray(2, None)
@@ -63,9 +66,9 @@ def _ray_timed(runs: int, steps: int, repeats: int) -> dict:
         for _ in range(repeats):
             with tempfile.TemporaryDirectory(prefix="modsoccer-bench-sweep-") as folder:
                 jobs = sweep_jobs(Path(folder), runs, steps)
-                start = time.perf_counter()
-                outcomes = schedule(jobs, RayEngine(2, None), progress=False)
-                best = min(best, time.perf_counter() - start)
+                with Stopwatch() as watch:
+                    outcomes = schedule(jobs, RayEngine(2, None), progress=False)
+                best = min(best, watch.seconds)
             if not all(o.ok for o in outcomes.values()):
                 raise RuntimeError("a benchmark run failed on Ray")
     finally:

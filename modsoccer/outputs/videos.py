@@ -24,9 +24,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+import modsoccer
 from modsoccer.errors import UsageError
-from modsoccer.overview import OverviewSettings
-from modsoccer.playback import Step
+from modsoccer.io.atomic import check_writable
+from modsoccer.io.video import write_mp4
+from modsoccer.outputs.deciders import add_source_arguments, source_from_args
+from modsoccer.outputs.overview import OverviewSettings
+from modsoccer.outputs.playback import Step, play
+from modsoccer.perception import vision
+from modsoccer.perception.percept import Percept
+from modsoccer.tasks import TaskSettings
 
 WHITE, GREY, YELLOW = (235, 235, 235), (150, 150, 150), (255, 220, 60)
 GREEN, RED = (80, 220, 100), (255, 80, 70)
@@ -60,6 +67,24 @@ class VideoSettings:
         return OverviewSettings(
             height=self.panel_height, width=self.width - robot_width, lit=self.lit
         )
+
+
+def vision_overlay(frame: np.ndarray, percept: Percept | None = None) -> tuple[np.ndarray, Percept]:
+    """A robot-camera frame as vision sees it: its colour masks tinted, the blobs boxed; the
+    overlay of ``modsoccer video`` and of ``modsoccer rollout --overlay``.
+
+    Args:
+        frame: (H, W, 3) uint8 RGB robot-camera frame.
+        percept: The blobs to box (what the decider perceived); ``None``: vision's own,
+            made from the same masks.
+
+    Returns:
+        The drawn frame (a new image) and the percept boxed on it.
+    """
+    masks = vision.masks(frame)  # once: vision's percept is made from the same masks
+    if percept is None:
+        percept = vision.percept_from_masks(masks, frame.shape[1], frame.shape[0])
+    return vision.draw_overlay(frame, percept, masks), percept
 
 
 def _text(image, text, origin, colour=WHITE, scale=0.55, thick=1) -> int:
@@ -103,9 +128,7 @@ class Composer:
         """The robot camera with vision's masks tinted and the decider's blobs boxed."""
         import cv2
 
-        from modsoccer import vision
-
-        frame = vision.draw_overlay(step.camera, step.percept, vision.masks(step.camera))
+        frame, _ = vision_overlay(step.camera, step.percept)
         h = self.settings.panel_height
         w = round(frame.shape[1] * h / frame.shape[0])
         return cv2.resize(frame, (w, h), interpolation=cv2.INTER_NEAREST)
@@ -183,12 +206,6 @@ def video(
     Returns:
         A summary: frames, size, wall seconds and milliseconds a frame, goals, collisions.
     """
-    import modsoccer
-    from modsoccer.io.atomic import check_writable
-    from modsoccer.io.video import write_mp4
-    from modsoccer.playback import play
-    from modsoccer.tasks import TaskSettings
-
     settings = settings or VideoSettings()
     if not str(out).endswith(".mp4"):
         raise UsageError(f"--out {out} must end in .mp4")
@@ -229,8 +246,6 @@ def video(
 
 def add_parser(subparsers) -> None:
     """Register ``modsoccer video``."""
-    from modsoccer.deciders import add_source_arguments
-
     p = subparsers.add_parser(
         "video",
         help="write episodes as an H.264 MP4: robot camera with masks, lit overview, state, Q",
@@ -247,9 +262,6 @@ def add_parser(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``modsoccer video``."""
-    from modsoccer.deciders import source_from_args
-    from modsoccer.io.atomic import check_writable
-
     if not str(args.out).endswith(".mp4"):
         raise UsageError(f"--out {args.out} must end in .mp4")
     check_writable(args.out)
@@ -258,46 +270,3 @@ def run(args: argparse.Namespace) -> int:
     summary = video(source, args.task, args.seed, args.episodes, args.out, settings, args.seconds)
     print(json.dumps(summary) if args.json else " ".join(f"{k}={v}" for k, v in summary.items()))
     return 0
-
-
-def frame_costs(frames: int = 60, seed: int = 0) -> dict:
-    """Milliseconds a video frame costs, by stage, on ``frames`` steps of the chaser in
-    ``shoot_avoid``: playing with the lit, the flat and no overview, composing, encoding.
-    """
-    import tempfile
-    from pathlib import Path
-
-    import modsoccer
-    from modsoccer.deciders import scripted
-    from modsoccer.io.video import write_mp4
-    from modsoccer.playback import play
-
-    settings = VideoSettings()
-    seconds = frames / 10
-
-    def played(overview):
-        start = time.perf_counter()
-        steps = list(
-            play(scripted("chase", seed, "shoot_avoid"), "shoot_avoid", seed, 1, overview, seconds)
-        )
-        return steps, 1e3 * (time.perf_counter() - start) / len(steps)
-
-    out: dict = {}
-    _, out["play_no_overview_ms"] = played(None)
-    robot = (112, 128)  # the robot camera's (height, width), TaskSettings' default
-    _, out["play_flat_overview_ms"] = played(replace(settings, lit=False).overview(robot))
-    steps, out["play_lit_overview_ms"] = played(settings.overview(robot))
-    compose = Composer(settings, "chase", 1, tuple(modsoccer.ACTIONS), str, 10.0)
-    start = time.perf_counter()
-    images = [compose(step) for step in steps]
-    out["compose_ms"] = 1e3 * (time.perf_counter() - start) / len(images)
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        write_mp4(Path(folder) / "v.mp4", images, fps=10.0, preset=settings.preset)
-        out["encode_ms"] = 1e3 * (time.perf_counter() - start) / len(images)
-    out["frames"] = len(images)
-    return {k: round(v, 1) if isinstance(v, float) else v for k, v in out.items()}
-
-
-if __name__ == "__main__":
-    print(json.dumps(frame_costs()))

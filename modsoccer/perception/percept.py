@@ -1,7 +1,7 @@
 """What the robot perceives in one frame: the contract between perception and states.
 
-Two producers make a :class:`Percept`: :func:`modsoccer.vision.extract` from a camera image
-(HSV colour masks) and the projected fast path, which computes the same features from object
+Two producers make a :class:`Percept`: :func:`~modsoccer.perception.vision.extract` from a camera
+image (HSV colour masks) and the projected fast path, which computes the same features from object
 poses through the camera's pinhole model. The state encoders in :mod:`modsoccer.states`
 consume it and never look at pixels.
 

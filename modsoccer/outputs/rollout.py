@@ -4,11 +4,20 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 
+import dm_env
 import numpy as np
 
+import modsoccer
+from modsoccer.control.episodes import scripted_episode
+from modsoccer.control.scripted import POLICIES, ScriptedPolicy
 from modsoccer.errors import UsageError
+from modsoccer.io import atomic, video
+from modsoccer.outputs.videos import vision_overlay
+from modsoccer.states import shoot_avoid_space
+from modsoccer.tasks.camera import camera, render
 
 
 @dataclass(frozen=True)
@@ -38,11 +47,6 @@ class RolloutSettings:
 
 def rollout(settings: RolloutSettings) -> dict:
     """Run the rollout and return its summary (steps, episodes, goals, collisions, return)."""
-    import modsoccer
-    from modsoccer.io import atomic, video
-    from modsoccer.policies import POLICIES
-    from modsoccer.tasks.camera import camera, render
-
     if settings.steps < 1:
         raise UsageError(
             f"--steps must be a positive number of control steps, got {settings.steps}"
@@ -60,27 +64,25 @@ def rollout(settings: RolloutSettings) -> dict:
         h = settings.overview_height
         overview = camera(env.physics, "overview", h, round(h * 8 / 7) // 2 * 2, lit=True)
 
-    overlay = _Overlay() if settings.overlay else None
+    space = shoot_avoid_space() if settings.overlay else None  # the caption's state
     summary = {
         "task": settings.task,
         "seed": settings.seed,
         "policy": settings.policy,
         "steps": 0,
-        "episodes": 1,
+        "episodes": 0,
         "goals": 0,
         "collisions": 0,
         "return": 0.0,
     }
 
     def frames():
-        timestep = first
-        for _ in range(settings.steps):
-            if timestep.last():
-                timestep = env.reset()
+        for timestep in _primitives(env, policy, first, settings.steps):
+            if timestep.first():
                 summary["episodes"] += 1
-                if overlay is not None:
-                    overlay.space.reset()  # the lost-side memory is per episode
-            timestep = env.step(policy(timestep.observation))
+                if space is not None:
+                    space.reset()  # the lost-side memory is per episode
+                continue
             obs = timestep.observation
             summary["steps"] += 1
             summary["goals"] += int(obs["scored"])
@@ -88,8 +90,9 @@ def rollout(settings: RolloutSettings) -> dict:
             summary["return"] += float(timestep.reward)
             if overview is not None:
                 frame = obs["camera"]
-                if overlay is not None:
-                    frame, caption = overlay(frame)
+                if space is not None:
+                    frame, percept = vision_overlay(frame)
+                    caption = space.describe(space.encode(percept))
                     yield video.caption(video.side_by_side(frame, render(overview)), caption)
                 else:
                     yield video.side_by_side(frame, render(overview))
@@ -106,21 +109,28 @@ def rollout(settings: RolloutSettings) -> dict:
     return summary
 
 
-class _Overlay:
-    """Vision's view of a frame: masks and blob boxes drawn on it, and its state in words."""
+def _primitives(
+    env: dm_env.Environment, policy: ScriptedPolicy, first: dm_env.TimeStep, steps: int
+) -> Iterator[dm_env.TimeStep]:
+    """``steps`` primitives of ``policy``, episode after episode (each from its reset, whose
+    timestep comes first): the next episode starts only when a primitive is still to run.
 
-    def __init__(self) -> None:
-        from modsoccer import states
-
-        self.space = states.shoot_avoid_space()
-
-    def __call__(self, frame: np.ndarray) -> tuple[np.ndarray, str]:
-        from modsoccer import vision
-
-        masks = vision.masks(frame)  # once: the percept is made from the same masks
-        percept = vision.percept_from_masks(masks, frame.shape[1], frame.shape[0])
-        text = self.space.describe(self.space.encode(percept))
-        return vision.draw_overlay(frame, percept, masks), text
+    Args:
+        env: The environment, reset once already.
+        policy: The scripted policy.
+        first: The first episode's reset timestep.
+        steps: Primitives to run in all.
+    """
+    done = 0
+    start: dm_env.TimeStep | None = first
+    while True:
+        for timestep in scripted_episode(env, policy, first=start):
+            yield timestep
+            if not timestep.first():
+                done += 1
+                if done == steps:
+                    return
+        start = None
 
 
 def add_parser(subparsers) -> None:

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import dm_env
 
-from modsoccer.percept import Percept
-from modsoccer.perception import Perceive
+from modsoccer.perception.percept import Percept
+from modsoccer.perception.switch import Perceive
 
 
 @dataclass(frozen=True)

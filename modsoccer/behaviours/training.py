@@ -13,11 +13,14 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from modsoccer.behaviours.evaluation import evaluate_policy
+from modsoccer.behaviours.spec import MODULES, ModuleSpec, module_env, space_spec
 from modsoccer.config import override, parse_assignments
+from modsoccer.control.macro import MacroSettings
 from modsoccer.errors import UsageError
 from modsoccer.hidden.refine import (
     HiddenStates,
@@ -25,12 +28,13 @@ from modsoccer.hidden.refine import (
     hidden_settings_from_dict,
     table_policy,
 )
+from modsoccer.io.atomic import json_default
 from modsoccer.learning import runfolder
 from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
-from modsoccer.macro import MacroSettings
-from modsoccer.modules import MODULES, ModuleSpec, module_env, space_spec
-from modsoccer.perception import keeper_changes
+from modsoccer.perception.switch import check_perception, keeper_changes
+from modsoccer.tasks import StartSettings
+from modsoccer.world.actions import ACTIONS
 
 
 @dataclass(frozen=True)
@@ -164,8 +168,6 @@ class ModuleLearner(Learner):
     """
 
     def __init__(self, settings: TrainSettings, seeds: Seeds) -> None:
-        from modsoccer.perception import check_perception
-
         if settings.module not in MODULES:
             raise UsageError(f"unknown module {settings.module!r}: choose shoot or avoid")
         check_perception(settings.perception)
@@ -180,8 +182,6 @@ class ModuleLearner(Learner):
         h = settings.hidden
         self.q = QTable(n, n_actions, history=h.history if h.enabled else 0)
         if h.enabled:
-            from modsoccer.actions import ACTIONS
-
             self.hidden = HiddenStates(h, n, n_actions, self.macro.space.describe, ACTIONS)
         self._eval_env = None
         self.lem_stage = 0 if self._lem_on else len(settings.lem.stages)
@@ -203,8 +203,6 @@ class ModuleLearner(Learner):
         return self.settings.lem.enabled and self.module.success_event is not None
 
     def _apply_stage(self) -> None:
-        from modsoccer.tasks import StartSettings
-
         task = self.macro.env.task
         stages = self.settings.lem.stages
         if self.lem_stage < len(stages):
@@ -246,8 +244,6 @@ class ModuleLearner(Learner):
         start; the environment is re-seeded each time, so every call with one seed sees the
         same episodes.
         """
-        from modsoccer.evaluation import evaluate_policy
-
         if self._eval_env is None:
             self._eval_env = self._env(seed)
         self._eval_env.env.random_state.seed(seed)
@@ -290,8 +286,24 @@ class Trainer(LearningLoop):
         )
 
 
-def load_run(run_dir: str | Path, which: str = "last") -> tuple[TrainSettings, QTable, dict]:
-    """The settings, Q table (``last`` or ``best``) and run.json of a module's run folder."""
+class ModuleRun(NamedTuple):
+    """A behaviour module's training run, as :func:`load_module_run` reads it.
+
+    Attributes:
+        settings: How it was trained.
+        q: Its ``last`` or ``best`` Q table.
+        record: Its ``run.json``.
+    """
+
+    settings: TrainSettings
+    q: QTable
+    record: dict
+
+
+def load_module_run(run_dir: str | Path, which: str = "last") -> ModuleRun:
+    """A module's run folder (:func:`~modsoccer.learning.runfolder.load_run`, refusing one
+    that is no module's), with its settings typed.
+    """
     run = runfolder.load_run(run_dir, which)
     if run.record.get("kind", "module") != "module":
         raise UsageError(f"{run_dir} is not a module's training run ({run.record['kind']})")
@@ -299,7 +311,7 @@ def load_run(run_dir: str | Path, which: str = "last") -> tuple[TrainSettings, Q
         settings = TrainSettings.from_dict(run.settings)
     except (KeyError, TypeError, ValueError) as error:
         raise UsageError(f"{run_dir}/{runfolder.RUN_JSON} is damaged: {error}") from None
-    return settings, run.q, run.record
+    return ModuleRun(settings, run.q, run.record)
 
 
 def add_parser(subparsers) -> None:
@@ -365,7 +377,7 @@ def run(args) -> int:
     final = trainer.run(progress=not args.no_progress)
     result = {"module": args.module, "seed": args.seed, "out": str(out), **final}
     print(
-        json.dumps(result, default=runfolder.json_default)
+        json.dumps(result, default=json_default)
         if args.json
         else " ".join(f"{k}={v}" for k, v in result.items())
     )

@@ -12,6 +12,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from modsoccer import states
+from modsoccer.control.macro import MacroEnv
+from modsoccer.perception.switch import check_perception, open_env
+
 
 @dataclass(frozen=True)
 class ModuleSpec:
@@ -44,8 +48,6 @@ MODULES: dict[str, ModuleSpec] = {
 
 def make_space(spec: ModuleSpec):
     """A fresh state space (with its own lost-side memory) for ``spec``."""
-    from modsoccer import states
-
     return getattr(states, spec.space)()
 
 
@@ -75,15 +77,12 @@ def module_env(
         seed: The environment's seed.
         perception: ``camera`` or ``projected``.
         episode_seconds: Episode time limit; ``None`` for the module's own.
-        macro: :class:`modsoccer.macro.MacroSettings`, or ``None`` for the defaults.
+        macro: :class:`modsoccer.control.macro.MacroSettings`, or ``None`` for the defaults.
         keeper: Changes to the keeper's settings (a run's ``keeper``).
 
     Returns:
-        A :class:`modsoccer.macro.MacroEnv` with a fresh state space.
+        A :class:`modsoccer.control.macro.MacroEnv` with a fresh state space.
     """
-    from modsoccer.macro import MacroEnv
-    from modsoccer.perception import check_perception, open_env
-
     env, perceive = open_env(
         spec.task,
         seed,

@@ -17,17 +17,19 @@ What is counted:
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from modsoccer.behaviours.spec import MODULES, module_env
+from modsoccer.control.episodes import StatePolicy, macro_episode
+from modsoccer.control.macro import MacroEnv, MacroSettings
+from modsoccer.errors import UsageError
+from modsoccer.hidden.refine import table_policy
 from modsoccer.io.provenance import warn_versions
-from modsoccer.learning.runfolder import read_run_json
-from modsoccer.macro import MacroEnv, MacroSettings
-
-Policy = Callable[[int], int]
+from modsoccer.learning.runfolder import load_run, read_run_json
 
 HALF_VIEW = math.radians(67.0) / 2  # half the car camera's horizontal field of view
 
@@ -58,25 +60,21 @@ def episode_end(step) -> str:
     return "ball_out" if step.discount == 0.0 else "time_limit"
 
 
-def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> EpisodeResult:
-    """One episode of ``policy`` (state -> action) through macro-actions.
+def run_episode(macro: MacroEnv, policy: StatePolicy, trace: list | None = None) -> EpisodeResult:
+    """One episode of ``policy`` through macro-actions (:func:`macro_episode`), counted.
 
     Args:
         macro: The environment, seen through the policy's state space.
         policy: Chooses an action for a state.
         trace: When given, ``(state, primitives so far)`` is appended at every decision.
     """
-    s = macro.reset()
-    begin = getattr(policy, "begin_episode", None)  # a policy with memory of the episode
-    if begin is not None:
-        begin()
     primitives = collisions = unseen = contact = 0
     first = None
     ret = 0.0
-    while True:
+    for decision in macro_episode(macro, policy):
         if trace is not None:
-            trace.append((s, primitives))
-        step = macro.step(policy(s))
+            trace.append((decision.state, primitives))
+        step = decision.step
         if step.first_collision is not None and first is None:
             first = primitives + step.first_collision
         primitives += step.k
@@ -84,11 +82,9 @@ def run_episode(macro: MacroEnv, policy: Policy, trace: list | None = None) -> E
         unseen += sum(abs(b) > HALF_VIEW for b in step.collision_bearings)
         contact += step.contact_primitives
         ret += step.reward
-        s = step.state
-        if step.last:
-            return EpisodeResult(
-                primitives, step.scored, first, collisions, ret, unseen, contact, episode_end(step)
-            )
+    return EpisodeResult(
+        primitives, step.scored, first, collisions, ret, unseen, contact, episode_end(step)
+    )
 
 
 def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
@@ -134,7 +130,7 @@ def summarise(results: list[EpisodeResult], keeper: bool = True) -> dict:
 
 
 def evaluate_policy(
-    macro: MacroEnv, policy: Policy, episodes: int, occupancy: bool = False
+    macro: MacroEnv, policy: StatePolicy, episodes: int, occupancy: bool = False
 ) -> dict:
     """Run ``episodes`` episodes and summarise them. With ``occupancy``, a policy that counts
     its decisions per state (``policy.visits``, as
@@ -148,7 +144,7 @@ def evaluate_policy(
     return out
 
 
-def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int) -> np.ndarray:
+def steps_to_goal(macro: MacroEnv, policy: StatePolicy, episodes: int, n_states: int) -> np.ndarray:
     """``steps(i, s)`` of the paper (section 3.2): mean primitives to the goal from each state.
 
     Measured by rollouts of the (learned, greedy) policy: every decision point of a successful
@@ -159,7 +155,7 @@ def steps_to_goal(macro: MacroEnv, policy: Policy, episodes: int, n_states: int)
 
 
 def steps_to_goal_counts(
-    macro: MacroEnv, policy: Policy, episodes: int, n_states: int
+    macro: MacroEnv, policy: StatePolicy, episodes: int, n_states: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`steps_to_goal`, and how many decisions on the way to a goal each mean is of."""
     total = np.zeros(n_states)
@@ -184,11 +180,6 @@ def evaluate_run(
     which: str = "last",
 ) -> dict:
     """Greedy evaluation of a training run's Q table on its module's task."""
-    from modsoccer.errors import UsageError
-    from modsoccer.hidden.refine import table_policy
-    from modsoccer.learning.runfolder import load_run
-    from modsoccer.modules import MODULES, module_env
-
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
     run = load_run(run_dir, which)
@@ -223,9 +214,6 @@ def evaluate_random(
     seed: int = 12345,
 ) -> dict:
     """The baseline: uniformly random actions (through macro-actions) on a module's task."""
-    from modsoccer.errors import UsageError
-    from modsoccer.modules import MODULES, module_env
-
     if module not in MODULES:
         raise UsageError(f"unknown module {module!r}: choose shoot or avoid")
     if episodes < 1:
@@ -264,10 +252,6 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Entry point of ``modsoccer evaluate``."""
-    import json
-
-    from modsoccer.errors import UsageError
-
     if args.baseline:
         if not args.module:
             raise UsageError("--baseline needs --module shoot or --module avoid")

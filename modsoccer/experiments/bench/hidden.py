@@ -1,8 +1,8 @@
-"""How long order selection takes over a table the size of a composite-state run.
+"""``modsoccer bench --section hidden``: how long order selection takes over a table the size
+of a composite-state run.
 
-Shared by ``modsoccer bench --section hidden`` and ``scripts/hidden_order.py``: the issue's
-figure is order selection over every recorded series of a quick-preset run, on one core, for
-both estimators.
+Shared by the benchmark and ``scripts/hidden_order.py``: the issue's figure is order selection
+over every recorded series of a quick-preset run, on one core, for both estimators.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from modsoccer.experiments.bench.timing import Stopwatch
 from modsoccer.hidden.arma import fast_variances, statsmodels_variances
 from modsoccer.hidden.detection import DetectionSettings, fit_orders, prepare_series
 from modsoccer.learning.qtable import QTable
@@ -45,35 +46,42 @@ def order_selection_speed(rng: np.random.Generator, sample: int = 10) -> dict:
     seconds of this process (``time.process_time``), so other work on the machine does not
     inflate them.
     """
-    start = time.process_time()
-    q = run_sized_table(rng)
-    filled = time.process_time() - start
+    with Stopwatch(time.process_time) as fill:
+        q = run_sized_table(rng)
     settings = DetectionSettings()
     lengths = np.array([q.history(s, a)[1].size for s in range(q.n_states) for a in range(7)])
-    start = time.process_time()
-    orders = fit_orders(q, settings)
-    fast_seconds = time.process_time() - start
+    with Stopwatch(time.process_time) as fast:
+        orders = fit_orders(q, settings)
     examined = int((orders[..., 0] >= 0).sum())
     pairs = np.argwhere(orders[..., 0] >= 0)[:: max(1, examined // sample)][:sample]
-    start = time.process_time()
-    with threadpool_limits(1, user_api="blas"):
-        for s, a in pairs:
-            values = q.history(int(s), int(a))[1]
-            x = prepare_series(values[settings.skip_visits :], settings.prepare)
-            statsmodels_variances(x - x.mean(), settings.max_order)
-    per_series = (time.process_time() - start) / max(len(pairs), 1)
+    with Stopwatch(time.process_time) as slow:
+        with threadpool_limits(1, user_api="blas"):
+            for s, a in pairs:
+                values = q.history(int(s), int(a))[1]
+                x = prepare_series(values[settings.skip_visits :], settings.prepare)
+                statsmodels_variances(x - x.mean(), settings.max_order)
+    per_series = slow.seconds / max(len(pairs), 1)
     series = [rng.standard_normal(300) for _ in range(1000)]
-    start = time.process_time()
-    for x in series:
-        fast_variances(x - x.mean(), settings.max_order)
-    full_seconds = (time.process_time() - start) / len(series) * lengths.size
+    with Stopwatch(time.process_time) as full:
+        for x in series:
+            fast_variances(x - x.mean(), settings.max_order)
+    full_seconds = full.seconds / len(series) * lengths.size
     return {
         "pairs": int(lengths.size),
         "pairs_with_100_values_or_more": int((lengths >= 100).sum()),
         "pairs_examined": examined,
-        "fill_seconds": round(filled, 1),
-        "fast_seconds": round(fast_seconds, 1),
+        "fill_seconds": round(fill.seconds, 1),
+        "fast_seconds": round(fast.seconds, 1),
         "fast_seconds_if_every_pair_had_300_values": round(full_seconds, 1),
         "statsmodels_seconds_per_series": round(per_series, 2),
         "statsmodels_seconds_extrapolated": round(per_series * examined),
     }
+
+
+def bench_hidden(steps: int = 300, repeats: int = 3) -> dict:
+    """Order selection over a run-sized table, both estimators (:func:`order_selection_speed`).
+
+    ``steps`` and ``repeats`` do not apply: the figures are CPU seconds of one pass.
+    """
+    figures = order_selection_speed(np.random.default_rng(2024))
+    return {f"hidden_{key}": value for key, value in figures.items()}

@@ -1,0 +1,99 @@
+"""A job of an experiment: what to call in a worker, and how it ended.
+
+A :class:`Job` names a function by its import path (so that a fresh worker process, or a Ray
+worker on another machine, can find it) and the keyword arguments to call it with. Both
+engines (:mod:`.runner`'s local processes and :mod:`.ray_backend`) run jobs through
+:func:`call_reporting` and report them as :class:`Outcome` s.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+import traceback
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from modsoccer.errors import UsageError
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of work.
+
+    Attributes:
+        name: Unique within the experiment, e.g. ``seed3/modular``.
+        function: ``"package.module:function"``, called with ``kwargs`` in a worker.
+        kwargs: JSON-ready keyword arguments.
+        after: Names of the jobs whose outputs it needs; it starts when they have succeeded,
+            and fails without running if one of them failed.
+    """
+
+    name: str
+    function: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    after: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a job ended.
+
+    Attributes:
+        name: The job's name.
+        ok: It returned.
+        summary: What it returned (``ok``), else ``None``.
+        error: The one-line error (not ``ok``), else ``None``.
+        seconds: Wall seconds it took in its worker.
+    """
+
+    name: str
+    ok: bool
+    summary: dict | None = None
+    error: str | None = None
+    seconds: float = 0.0
+
+
+def call(function: str, kwargs: dict[str, Any]) -> tuple[dict, float]:
+    """Import ``function`` (``"module:name"``) and call it with ``kwargs``; return its summary
+    and the seconds it took.
+    """
+    module, _, name = function.partition(":")
+    start = time.perf_counter()
+    summary = getattr(importlib.import_module(module), name)(**kwargs)
+    return summary, time.perf_counter() - start
+
+
+def one_line(error: BaseException) -> str:
+    """``error`` in one line, its type named unless it is a :class:`UsageError`."""
+    text = " ".join(str(error).split()) or type(error).__name__
+    return f"{type(error).__name__}: {text}" if not isinstance(error, UsageError) else text
+
+
+def call_reporting(function: str, kwargs: dict[str, Any]) -> tuple[dict, float]:
+    """:func:`call` in a worker, with the traceback folded into the error it raises."""
+    try:
+        return call(function, kwargs)
+    except Exception as error:  # noqa: BLE001 - any job's failure is reported, never fatal
+        where = traceback.extract_tb(error.__traceback__)[-1]
+        raise RuntimeError(f"{one_line(error)} (at {where.filename}:{where.lineno})") from None
+
+
+def check_jobs(jobs: Sequence[Job]) -> None:
+    """Refuse duplicate names and unknown dependencies, in one line."""
+    names = [job.name for job in jobs]
+    if len(set(names)) != len(names):
+        raise UsageError(f"duplicate job names: {sorted({n for n in names if names.count(n) > 1})}")
+    known = set(names)
+    for job in jobs:
+        missing = [a for a in job.after if a not in known]
+        if missing:
+            raise UsageError(f"job {job.name} waits for unknown jobs {missing}")
+    waits = {job.name: set(job.after) for job in jobs}
+    while waits:  # peel off the jobs nothing blocks; what stays waits in a cycle
+        free = {name for name, after in waits.items() if not after & waits.keys()}
+        if not free:
+            raise UsageError(f"jobs wait for each other in a cycle: {sorted(waits)}")
+        for name in free:
+            del waits[name]
