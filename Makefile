@@ -26,13 +26,14 @@ $(STAMP): pyproject.toml $(LOCK)
 setup: $(STAMP)
 
 # Refresh the lock to the newest releases that pyproject.toml's ranges admit (uv's resolver, in a
-# tool environment of its own). After it: rerun `make test` (the shipped modules' exact checks
+# tool environment of its own). To add a package without moving the others, run the same
+# command without --upgrade: uv keeps the pins the lock already has. After it: rerun `make test` (the shipped modules' exact checks
 # were recorded under the old lock and fail until they are re-made, see modsoccer/data/modules)
 # and the README's tables.
 lock:
 	$(PY) -m venv .lockenv
 	.lockenv/bin/pip install -q uv
-	.lockenv/bin/uv pip compile pyproject.toml --extra dev --extra gym --extra ray \
+	.lockenv/bin/uv pip compile pyproject.toml --upgrade --extra dev --extra gym --extra ray \
 		--universal --python-version 3.11 --generate-hashes --quiet -o $(LOCK)
 
 # The main job on its small default: the quick preset of the paper's reproduction (the shipped
@@ -43,8 +44,9 @@ run: $(STAMP)
 	$(BIN)/modsoccer video --run $(OUT)/quick/seed0 --method modular --task shoot_avoid --seed 0 --episodes 1 --out $(OUT)/modular.mp4
 	@echo "report: $(OUT)/quick/report.md (tables: $(OUT)/quick/table1.csv, table2.csv); video: $(OUT)/modular.mp4"
 
+# One worker a core (pytest-xdist), each test file on one worker so that its fixtures are made once.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/modsoccer bench --json

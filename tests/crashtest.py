@@ -29,8 +29,10 @@ TIME_KEYS = frozenset({"convergence_s", "convergence_s_std"})
 TIME_ARRAYS = frozenset({"loop/times", "loop/curve_wall", "hidden/seconds"})
 
 
-def modsoccer(args: Sequence[str], crash_at: str | None = None, timeout: float = 300):
-    """Run ``modsoccer ARGS`` in a subprocess (armed to crash at ``crash_at``)."""
+def modsoccer(args: Sequence[str], crash_at: str | None = None, timeout: float = 900):
+    """Run ``modsoccer ARGS`` in a subprocess (armed to crash at ``crash_at``). The timeout
+    only guards against a hang: on a loaded 2-core machine a tiny sweep on Ray took over 300 s.
+    """
     env = {k: v for k, v in os.environ.items() if k != ENV_VAR}
     if crash_at:
         env[ENV_VAR] = crash_at
@@ -125,7 +127,7 @@ def assert_same_outputs(a: Path, b: Path, skip: Iterable[str] = ("*.png",)) -> N
             assert pa.read_bytes() == pb.read_bytes(), f"{name} differs"
 
 
-def kill_group_when(args: Sequence[str], condition, timeout: float = 300) -> int:
+def kill_group_when(args: Sequence[str], condition, timeout: float = 900) -> int:
     """Start ``modsoccer ARGS`` in a session of its own, and SIGKILL the whole process group
     (the command and every worker it spawned, as a power cut would) as soon as
     ``condition()`` holds. Returns the exit status (negative: killed; 0: it finished first).

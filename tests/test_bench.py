@@ -32,6 +32,7 @@ def test_bench_json_has_every_figure_and_consistent_ratios(capsys):
     raw = out["projected_loop_steps_per_s"] / out["physics_raw_steps_per_s"]
     assert abs(out["projected_over_raw_physics"] - raw) < 1e-2
     assert out["physics_substeps_per_control_step"] == 5
+    assert out["provenance"]["mujoco"] and "dm_control" in out["provenance"]
 
 
 def test_bad_bench_arguments_exit_2(capsys):

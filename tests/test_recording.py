@@ -12,6 +12,7 @@ from collections import Counter
 from pathlib import Path
 
 import cv2
+import mujoco
 import numpy as np
 import pytest
 from mcap.reader import make_reader
@@ -178,6 +179,8 @@ def test_metadata_holds_the_run_and_each_episode(chase_file):
         "chase",
         "scripted",
     )
+    assert run["mujoco"] == mujoco.__version__ and run["gl"] in ("egl", "osmesa")
+    assert {"commit", "dirty", "dm_control", "numpy", "numba", "python", "cpu"} <= set(run)
     ends = [s for s in steps if s.last]
     for (_, episode), end in zip(records[1:], ends, strict=True):
         assert int(episode["primitives"]) == end.t

@@ -95,6 +95,7 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
         evaluation = json.loads((out / "seed0" / method / "evaluation.json").read_text())
         assert evaluation["settings"]["keeper"] == {"view_range": 2.5}, method
     report = (out / "report.md").read_text()
+    assert summary["provenance"]["mujoco"] in report and "Made by modsoccer" in report
     assert "## Table 1" in report and "| modular |" in report and "57.3" in report
     # With hidden states: the learners' twins ran, and the report compares them.
     assert (out / "seed0" / "modular_hidden" / "evaluation.json").is_file()

@@ -347,6 +347,7 @@ def _same_runs(a: Path, b: Path) -> None:
 def test_a_sweep_runs_and_a_rerun_redoes_nothing(local_sweep):
     out, summary = local_sweep
     assert summary["failed"] == [] and summary["runs"] == 2 and summary["skipped"] == 0
+    assert summary["provenance"]["mujoco"] and "commit" in summary["provenance"]
     assert [s["method"] for s in summary["settings"]] == ["summation", "modular"]
     assert all(s["mean"]["success_pct"] is not None for s in summary["settings"])
     for run in ("runs/modular", "modules/avoid"):
