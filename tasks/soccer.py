@@ -18,6 +18,7 @@ from dm_control.composer.observation import observable
 from dm_env import specs
 
 from modsoccer.tasks import keeper as keeper_rule
+from modsoccer.tasks import native
 from modsoccer.tasks.camera import FastCamera
 from modsoccer.tasks.props import Ball, Car, Field, Goal, Keeper
 from modsoccer.world.actions import PRIMITIVES
@@ -109,6 +110,9 @@ class TaskSettings:
     render_camera: bool = True
     start: StartSettings = field(default_factory=StartSettings)
     keeper: keeper_rule.KeeperSettings = field(default_factory=keeper_rule.KeeperSettings)
+
+
+_NO_BALL = np.full(2, np.nan)
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -290,10 +294,45 @@ class SoccerTask(composer.Task):
             self._mouth_box = ((centre - half).tolist(), (centre + half).tolist())
         if self._keeper is not None:
             joints = physics.bind(self._keeper.joints)
-            self._keeper_qpos = np.array(model.jnt_qposadr[joints.element_id])
+            self._keeper_qpos = _as_slice(model.jnt_qposadr[joints.element_id])
             self._keeper_act = physics.bind(self._keeper.actuators).element_id
             sensor = self._arena.mjcf_model.sensor.contact["car_keeper_contact"]
             self._contact_adr = int(model.sensor_adr[physics.bind(sensor).element_id])
+        self._bind_native(physics)
+
+    def _bind_native(self, physics) -> None:
+        """Cache :func:`modsoccer.tasks.native.substeps`' arguments for this physics; they
+        stay ``None`` where it cannot run (no library, or controls or arrays not laid out as
+        it reads them).
+        """
+        self._native_args = None
+        data = physics.data.ptr
+        ids = [self._car_ctrl_ids]
+        if self._keeper is not None:
+            ids.append(np.asarray(self._keeper_act))
+        span = native.spanning_view((data.qpos, data.ctrl, data.sensordata))
+        if not native.AVAILABLE or span is None or any(np.any(np.diff(i) != 1) for i in ids):
+            return
+        block, starts = span
+        warnings = physics._warnings  # what dm_control's check_invalid_state compares
+        work = np.full(native.N_BEFORE + len(warnings), -1, np.int64)
+        work[native.N_QPOS : native.N_SENSORS + 1] = starts
+        work[native.N_CAR_CTRL], work[native.N_CAR_CTRLS] = ids[0][0], len(ids[0])
+        table = np.zeros(native.F_PRIMITIVES)
+        if self._keeper is not None:
+            work[native.N_CONTACT], work[native.N_KEEPER_CTRL] = self._contact_adr, ids[1][0]
+        if self._ball is not None:
+            work[native.N_BALL] = self._ball_qpos
+            lo, hi = self._mouth_box
+            table[native.F_MOUTH : native.F_MOUTH + 6] = lo + hi
+            # The same sums after_substep compares with, so the same doubles.
+            table[native.F_OUT_X] = FIELD_HALF_LENGTH + self._ball_radius
+            table[native.F_OUT_Y] = FIELD_HALF_WIDTH + self._ball_radius
+        work[native.E_COLLIDED : native.N_BEFORE] = 0
+        self._native_work = work
+        self._model_address, self._data_address = physics.model.ptr._address, data._address
+        table = np.concatenate([table, self._primitive_ctrl.ravel()])
+        self._native_args = (block, warnings, work, table)
 
     # ----------------------------------------------------------------- episode
     def initialize_episode(self, physics, random_state) -> None:  # noqa: D102
@@ -352,13 +391,19 @@ class SoccerTask(composer.Task):
         self._data.qpos[self._keeper_qpos] = [kx, ky, kyaw]
 
     def before_step(self, physics, action, random_state) -> None:  # noqa: D102
+        keeper = self._decide(random_state)
         self._data.ctrl[self._car_ctrl_ids] = self._primitive_ctrl[int(action)]
-        if self._keeper is not None:
-            self._keeper_step(random_state)
+        if keeper is not None:
+            self._data.ctrl[self._keeper_act] = keeper
+
+    def _decide(self, random_state) -> tuple[float, float, float] | None:
+        """The control step's bookkeeping and the keeper's decision: its three controls (or
+        ``None`` without a keeper), taken once a control step from the poses it starts at.
+        """
         self._since_collision += 1
         self._scored = self._collided = False
-
-    def _keeper_step(self, random_state) -> None:
+        if self._keeper is None:
+            return None
         ks = self.settings.keeper
         qpos = self._data.qpos
         pose = tuple(qpos[self._keeper_qpos].tolist())
@@ -372,7 +417,47 @@ class SoccerTask(composer.Task):
         )
         speed, turn = keeper_rule.chase_command(pose, car, ks) if self.keeper_chasing else (0, 0)
         yaw = pose[2]
-        self._data.ctrl[self._keeper_act] = (speed * math.cos(yaw), speed * math.sin(yaw), turn)
+        return (speed * math.cos(yaw), speed * math.sin(yaw), turn)
+
+    def native_step(self, action, random_state, substeps: int) -> bool:
+        """``before_step``, then ``substeps`` physics substeps each followed by
+        ``after_substep``, in one compiled call (:mod:`modsoccer.tasks.native`): the same
+        MuJoCo calls and checks, bit for bit. For
+        :class:`~modsoccer.tasks.environment.SoccerEnvironment`, which has checked that
+        nothing else hooks into the step.
+
+        Returns:
+            Whether a MuJoCo warning count rose during the substeps (invalid physics).
+        """
+        keeper = self._decide(random_state) or (0.0, 0.0, 0.0)
+        work = self._native_work
+        work[native.E_BALL_OUT] = self._ball_out
+        native.substeps(
+            self._model_address,
+            self._data_address,
+            substeps,
+            int(action),
+            *keeper,
+            *self._native_args,
+        )
+        collided, scored, ball_out, warned = work[native.E_COLLIDED : native.N_BEFORE].tolist()
+        self._collided, self._scored, self._ball_out = bool(collided), bool(scored), bool(ball_out)
+        return bool(warned)
+
+    def native_ready(self) -> bool:
+        """Whether :meth:`native_step` can stand for this task's own ``before_step`` and
+        ``after_substep`` (not where a subclass changes them).
+        """
+        cls = type(self)
+        return (
+            self._native_args is not None
+            and cls.before_step is SoccerTask.before_step
+            and cls.after_substep is SoccerTask.after_substep
+        )
+
+    def native_warnings_before(self) -> np.ndarray:
+        """The warning counts when the last :meth:`native_step` began."""
+        return self._native_work[native.N_BEFORE :]
 
     def after_substep(self, physics, random_state) -> None:  # noqa: D102
         d = self._data
@@ -394,19 +479,31 @@ class SoccerTask(composer.Task):
             self._since_collision = 0
 
     # ----------------------------------------------------------------- poses
+    def pose_observations(self) -> tuple[np.ndarray, ...]:
+        """Every observation but ``camera``, in :attr:`task_observables`' order, as composer
+        hands them out (fresh arrays; events as 0-d bool arrays).
+        """
+        return (
+            self._car_pose(),
+            self._ball_pos(),
+            self._keeper_pose(),
+            np.array(self._scored),
+            np.array(self._collided),
+        )
+
     def _car_pose(self) -> np.ndarray:
         q = self._data.qpos[self._car_qpos : self._car_qpos + 7].tolist()
         return np.array([q[0], q[1], _quat_yaw(q[3:7])])
 
     def _ball_pos(self) -> np.ndarray:
         if self._ball is None:
-            return np.full(2, np.nan)
+            return _NO_BALL.copy()
         return np.array(self._data.qpos[self._ball_qpos : self._ball_qpos + 2])
 
     def _keeper_pose(self) -> np.ndarray:
         if self._keeper is None:
             return np.full(3, np.nan)
-        return np.array(self._data.qpos[self._keeper_qpos])
+        return self._data.qpos[self._keeper_qpos].copy()
 
     # ----------------------------------------------------------------- outcome
     def get_reward(self, physics) -> float:  # noqa: D102
@@ -418,6 +515,16 @@ class SoccerTask(composer.Task):
 
     def get_discount(self, physics) -> float:  # noqa: D102
         return 0.0 if (self._scored or self._ball_out) else 1.0
+
+
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """``indices`` as a slice where they run in steps of one (a slice reads faster), else
+    as they are: either picks the same elements.
+    """
+    indices = np.asarray(indices)
+    if len(indices) and np.all(np.diff(indices) == 1):
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices
 
 
 def _add_free(arena: composer.Arena, entity: composer.Entity) -> None:
