@@ -8,7 +8,7 @@ import numpy as np
 
 import modsoccer
 from modsoccer.cli import main
-from modsoccer.experiments.bench import world
+from modsoccer.experiments.bench import loop, world
 from modsoccer.experiments.bench.timing import Stopwatch, best_of
 
 
@@ -78,3 +78,14 @@ def test_stopwatch_adds_up_its_blocks_and_best_of_keeps_the_least():
     assert watch.seconds == 3.0
     times = iter([3.0, 1.0, 2.0])
     assert best_of(3, lambda: next(times)) == 1.0
+
+
+def test_loop_section_times_every_stage_and_its_layers_add_up():
+    out = loop.bench_loop(steps=20, repeats=1)
+    assert out["loop_primitives"] >= 2000
+    for stage in loop.STAGES:
+        assert out[f"loop_{stage}_steps_per_s"] > 0, stage
+    assert out["loop_raw_over_raw"] == 1.0
+    # The layers are the learners' loop taken apart: their costs add up to its time a step.
+    total = sum(out[f"cost_{layer}_us"] for layer in loop.LAYERS)
+    assert abs(total - 1e6 / out["loop_macro_steps_per_s"]) < 1e-6 * total

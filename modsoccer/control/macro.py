@@ -119,6 +119,9 @@ class MacroEnv:
         """Repeat primitive ``action`` until the state changes, the cap, a stall or the end."""
         s = self.settings
         hook = self.on_primitive
+        # Locals: this loop runs once a primitive, the learners' hot path.
+        env, task, perceive, encode = self.env, self.env.task, self.perceive, self.space.encode
+        cap, stall = s.max_primitives, s.stall_primitives
         start = self.state
         reward = 0.0
         scored = False
@@ -126,29 +129,24 @@ class MacroEnv:
         first_collision = previous = None
         bearings: list[float] = []
         while True:
-            ts = self.env.step(action)
+            ts = env.step(action)
             k += 1
             reward += float(ts.reward)
             obs = ts.observation
             scored |= bool(obs["scored"])
             contact += bool(obs["collided"])
-            if self.env.task.collision_began:
+            if task.collision_began:
                 collisions += 1
                 if first_collision is None:
                     first_collision = k - 1
                 bearings.append(_keeper_bearing(obs))
-            percept = self.perceive(ts)
-            state = self.space.encode(percept)
+            percept = perceive(ts)
+            state = encode(percept)
             if hook is not None:
                 hook(ts, percept, state)
             unchanged = unchanged + 1 if percept == previous else 0
             previous = percept
-            if (
-                ts.last()
-                or state != start
-                or k >= s.max_primitives
-                or unchanged >= s.stall_primitives
-            ):
+            if ts.last() or state != start or k >= cap or unchanged >= stall:
                 break
         self.timestep, self.state = ts, state
         self.primitives += k

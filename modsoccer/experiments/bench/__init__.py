@@ -6,8 +6,8 @@ machine reports what the code can do rather than what a neighbour took (all time
 (``LP_NUM_THREADS=1``) unless the variable is already set: the targets are for one core.
 
 Sections, one module each: ``world`` and ``backends`` (:mod:`.world`), ``perception``
-(:mod:`.perception`), ``sweep`` (:mod:`.sweep`), ``hidden`` (:mod:`.hidden`) and ``outputs``
-(:mod:`.outputs`).
+(:mod:`.perception`), ``loop`` (:mod:`.loop`), ``sweep`` (:mod:`.sweep`), ``hidden``
+(:mod:`.hidden`) and ``outputs`` (:mod:`.outputs`).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 from modsoccer.errors import UsageError
 from modsoccer.experiments.bench.hidden import bench_hidden
+from modsoccer.experiments.bench.loop import bench_loop
 from modsoccer.experiments.bench.outputs import bench_outputs
 from modsoccer.experiments.bench.perception import bench_perception
 from modsoccer.experiments.bench.sweep import bench_sweep
@@ -30,6 +31,7 @@ from modsoccer.io.provenance import provenance
 SECTIONS: dict[str, Callable[..., dict]] = {
     "world": bench_world,
     "perception": bench_perception,
+    "loop": bench_loop,
     "backends": bench_backends,
     "sweep": bench_sweep,
     "hidden": bench_hidden,
@@ -37,7 +39,7 @@ SECTIONS: dict[str, Callable[..., dict]] = {
 }
 # Run unless --section names others; sweep takes minutes, hidden about half of one, outputs
 # tens of seconds.
-DEFAULT_SECTIONS = ("world", "perception", "backends")
+DEFAULT_SECTIONS = ("world", "perception", "loop", "backends")
 
 
 def run_bench(steps: int = 300, repeats: int = 3, sections: tuple[str, ...] | None = None) -> dict:

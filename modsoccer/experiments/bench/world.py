@@ -8,6 +8,7 @@ import contextlib
 import os
 import subprocess
 import sys
+import time
 
 import mujoco
 import numpy as np
@@ -49,7 +50,9 @@ def record_controls(env, actions: np.ndarray) -> list[tuple[np.ndarray, np.ndarr
     return episodes
 
 
-def replay_rate(physics, episodes, substeps: int, repeats: int, raw: bool = False) -> float:
+def replay_rate(
+    physics, episodes, substeps: int, repeats: int, raw: bool = False, clock=time.perf_counter
+) -> float:
     """Best control steps/s of physics alone replaying recorded controls: the physics of the
     very trajectory a loop drives, contacts and all, with no Python around it but the actuator
     writes. Episode starts are set untimed.
@@ -61,6 +64,7 @@ def replay_rate(physics, episodes, substeps: int, repeats: int, raw: bool = Fals
         repeats: Replays; the best is kept.
         raw: Step with MuJoCo's own ``mj_step2`` + ``mj_step1`` instead of dm_control's
             ``physics.step`` (which checks for divergence every substep).
+        clock: What the replay is timed with (see :class:`Stopwatch`).
 
     Returns:
         Control steps a second.
@@ -70,7 +74,7 @@ def replay_rate(physics, episodes, substeps: int, repeats: int, raw: bool = Fals
     count = sum(len(c) for _, c in episodes)
 
     def replay() -> float:
-        watch = Stopwatch()
+        watch = Stopwatch(clock)
         for state, ctrls in episodes:
             physics.set_state(state)
             physics.forward()
