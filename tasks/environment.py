@@ -146,7 +146,10 @@ class SoccerEnvironment(composer.Environment):
                         task.after_substep(proxy, random_state)
             except control.PhysicsError as error:
                 divergent = self._physics_error(error)
-        hooks.after_step(proxy, random_state)
+        if self._native:
+            task.after_step(proxy, random_state)  # no other after_step hooks: see _lean
+        else:
+            hooks.after_step(proxy, random_state)
         kind, sources, poses = self._direct
         if poses is None:
             observation = kind((name, np.array(sample())) for name, sample in sources)
@@ -158,7 +161,7 @@ class SoccerEnvironment(composer.Environment):
             reward = task.get_reward(proxy)
             discount = task.get_discount(proxy)
             terminating = (
-                task.should_terminate_episode(proxy) or self._physics.time() >= self._time_limit
+                task.should_terminate_episode(proxy) or self._raw[1].time >= self._time_limit
             )
         if not terminating:
             return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
