@@ -7,7 +7,7 @@ machine reports what the code can do rather than what a neighbour took (all time
 
 Sections, one module each: ``world`` and ``backends`` (:mod:`.world`), ``perception``
 (:mod:`.perception`), ``loop`` (:mod:`.loop`), ``sweep`` (:mod:`.sweep`), ``hidden``
-(:mod:`.hidden`) and ``outputs`` (:mod:`.outputs`).
+(:mod:`.hidden`), ``outputs`` (:mod:`.outputs`) and ``calibration`` (:mod:`.calibration`).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import platform
 from collections.abc import Callable
 
 from modsoccer.errors import UsageError
+from modsoccer.experiments.bench.calibration import bench_calibration
 from modsoccer.experiments.bench.hidden import bench_hidden
 from modsoccer.experiments.bench.loop import bench_loop
 from modsoccer.experiments.bench.outputs import bench_outputs
@@ -36,9 +37,10 @@ SECTIONS: dict[str, Callable[..., dict]] = {
     "sweep": bench_sweep,
     "hidden": bench_hidden,
     "outputs": bench_outputs,
+    "calibration": bench_calibration,
 }
-# Run unless --section names others; sweep takes minutes, hidden about half of one, outputs
-# tens of seconds.
+# Run unless --section names others; sweep and calibration take minutes, hidden about half of
+# one, outputs tens of seconds.
 DEFAULT_SECTIONS = ("world", "perception", "loop", "backends")
 
 
