@@ -370,14 +370,18 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_ends_as_an_uninterrupted_sweep(local_s
         text=True,
         start_new_session=True,
     )
-    deadline = time.monotonic() + 120
+    # Generous: on a busy shared machine the modules alone can take minutes.
+    deadline = time.monotonic() + 600
+    sent = False
     # Ctrl-C (to the whole group, as a terminal sends it) while the learners learn.
     while process.poll() is None and time.monotonic() < deadline:
         if list(out.glob("runs/modular/*/seed0/checkpoint.npz")):
             os.killpg(process.pid, signal.SIGINT)
+            sent = True
             break
         time.sleep(0.05)
     _, err = process.communicate(timeout=120)
+    assert sent, "the sweep ended, or 600 s passed, before the modular learner's checkpoint"
     assert process.returncode == 130, err[-2000:]
     assert "interrupted" in err and "Traceback" not in err
     assert not list(out.rglob("*.partial"))

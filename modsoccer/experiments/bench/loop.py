@@ -30,7 +30,7 @@ from dm_control import composer
 from modsoccer import states
 from modsoccer.control.macro import MacroEnv
 from modsoccer.experiments.bench.timing import Stopwatch
-from modsoccer.experiments.bench.world import loop_steps, replay_rate
+from modsoccer.experiments.bench.world import loop_steps, record_controls, replay_rate
 from modsoccer.perception.switch import open_env
 from modsoccer.tasks import build
 from modsoccer.tasks.environment import SoccerEnvironment
@@ -79,25 +79,6 @@ def _environment(kind: str):
     return other, None
 
 
-def _record(env, primitives: list[int]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per episode of ``primitives`` stepped from the first reset: its start state and the
-    actuator controls of each control step (for the raw replay).
-    """
-    env.reset()
-    physics = env.physics
-    episodes, ctrls, start = [], [], physics.get_state().copy()
-    for action in primitives:
-        last = env.step(action).last()
-        ctrls.append(physics.data.ctrl.copy())
-        if last:
-            episodes.append((start, np.array(ctrls)))
-            env.reset()
-            start, ctrls = physics.get_state().copy(), []
-    if ctrls:
-        episodes.append((start, np.array(ctrls)))
-    return episodes
-
-
 def bench_loop(steps: int = 300, repeats: int = 3) -> dict:
     """Control steps/s of each stage (``loop_<stage>_steps_per_s``), each over raw MuJoCo
     (``loop_<stage>_over_raw``), and each layer's cost (``cost_<layer>_us``).
@@ -112,7 +93,7 @@ def bench_loop(steps: int = 300, repeats: int = 3) -> dict:
     for env, _ in envs.values():
         env.reset()
     envs["env"][0].random_state.set_state(starts["env"])
-    episodes = _record(envs["env"][0], primitives)
+    episodes = record_controls(envs["env"][0], np.array(primitives))
     substeps = round(envs["env"][0].control_timestep() / envs["env"][0].physics.timestep())
     count = len(primitives)
 
