@@ -300,7 +300,10 @@ def test_the_summary_has_one_row_a_setting_with_mean_and_std_over_seeds(tmp_path
 
 
 # The sweep run for real: MICRO at one setting (4 jobs: 2 modules, modular learning, summation).
-RUN = MICRO.split("[grid]")[0]
+# One point of it, its learner's budget four times as long, so that the learner is still
+# learning for a while after its first checkpoint (the Ctrl-C test interrupts it there; with
+# 400 primitives the run could end before the signal arrived).
+RUN = MICRO.split("[grid]")[0].replace("steps = 400", "steps = 1600")
 
 
 def _args(out: Path, *extra: str) -> list[str]:
