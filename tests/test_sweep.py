@@ -300,10 +300,11 @@ def test_the_summary_has_one_row_a_setting_with_mean_and_std_over_seeds(tmp_path
 
 
 # The sweep run for real: MICRO at one setting (4 jobs: 2 modules, modular learning, summation).
-# One point of it, its learner's budget four times as long, so that the learner is still
-# learning for a while after its first checkpoint (the Ctrl-C test interrupts it there; with
-# 400 primitives the run could end before the signal arrived).
-RUN = MICRO.split("[grid]")[0].replace("steps = 400", "steps = 1600")
+RUN = MICRO.split("[grid]")[0]
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _args(out: Path, *extra: str) -> list[str]:
@@ -372,6 +373,9 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_ends_as_an_uninterrupted_sweep(local_s
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # Ctrl-C's default action in the sweep, whatever this process inherited: a Python
+        # started with SIGINT ignored (as a test worker may be) never raises KeyboardInterrupt.
+        preexec_fn=_default_sigint,
     )
     # Generous: on a busy shared machine the modules alone can take minutes.
     deadline = time.monotonic() + 600
