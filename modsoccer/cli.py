@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "modsoccer.experiments.reproduce",
     "modsoccer.experiments.sweep",
     "modsoccer.experiments.calibrate",
+    "modsoccer.experiments.sensitivity",
     "modsoccer.experiments.bench",
     "modsoccer.outputs.recording",
     "modsoccer.outputs.videos",

@@ -14,6 +14,7 @@ generator's seed is fixed: the same outcomes give the same interval, byte for by
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from statistics import NormalDist  # the standard library's, not this module
@@ -124,6 +125,22 @@ def stratified_bootstrap(
     Returns:
         ``(low, high)``, or ``None`` with no run, or where no resample defines the figure.
     """
+    return percentile_interval(bootstrap_means(runs, statistic, resamples, seed), confidence)
+
+
+def bootstrap_means(
+    runs: Sequence[Episodes],
+    statistic: Callable[[Episodes, np.ndarray], np.ndarray],
+    resamples: int = RESAMPLES,
+    seed: int = SEED,
+) -> np.ndarray | None:
+    """Each resample's mean over runs of ``statistic`` (:func:`stratified_bootstrap`'s
+    draws), NaN where a resample defines it in no run; ``None`` with no run.
+
+    The draws depend only on ``seed``, the number of runs and each run's episode count: two
+    methods evaluated on the same held-out episodes get the same resamples, so the
+    difference of their means is a paired bootstrap (:func:`paired_interval`).
+    """
     if not runs:
         return None
     rng = np.random.default_rng(seed)
@@ -133,14 +150,45 @@ def stratified_bootstrap(
         slots = np.nonzero(picks == r)
         n = len(run.scored)
         values[slots] = statistic(run, rng.integers(n, size=(len(slots[0]), n)))
-    defined = ~np.isnan(values).all(axis=1)
-    if not defined.any():
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN resample stays NaN
+        return np.nanmean(values, axis=1)
+
+
+def percentile_interval(
+    draws: np.ndarray | None, confidence: float = CONFIDENCE
+) -> tuple[float, float] | None:
+    """The percentile interval of bootstrap ``draws`` (NaN draws left out); ``None`` where
+    none is defined.
+    """
+    if draws is None or np.isnan(draws).all():
         return None
-    with np.errstate(invalid="ignore"):
-        means = np.nanmean(values[defined], axis=1)
     tail = 100.0 * (1.0 - confidence) / 2.0
-    low, high = np.percentile(means, [tail, 100.0 - tail])
+    low, high = np.percentile(draws[~np.isnan(draws)], [tail, 100.0 - tail])
     return float(low), float(high)
+
+
+def paired_interval(
+    runs: Sequence[Episodes],
+    base: Sequence[Episodes],
+    statistic: Callable[[Episodes, np.ndarray], np.ndarray],
+    relative: bool = False,
+    confidence: float = CONFIDENCE,
+) -> tuple[float, float] | None:
+    """The interval of a method's figure against a base method's, evaluated on the same
+    held-out episodes (the same runs, the same episode seeds): the difference of their means
+    (``relative=False``) or their ratio, both methods resampled at the same episodes.
+
+    Raises:
+        ValueError: If the two do not have the same runs of the same episode counts.
+    """
+    if [len(r.scored) for r in runs] != [len(r.scored) for r in base]:
+        raise ValueError("a paired interval needs the same runs and episodes of both methods")
+    a, b = bootstrap_means(runs, statistic), bootstrap_means(base, statistic)
+    if a is None or b is None:
+        return None
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return percentile_interval(a / b if relative else a - b, confidence)
 
 
 def separated(a: tuple[float, float] | None, b: tuple[float, float] | None) -> int:
