@@ -1,6 +1,6 @@
 """Diagnostics of perception and of the state spaces over seeded rollouts.
 
-Four commands::
+Five commands::
 
     python -m modsoccer.experiments.diagnostics agreement [--seeds 0 1 2] [--episodes 4]
         [--steps 100] [--no-bench] [--no-lines] [--json]
@@ -10,6 +10,7 @@ Four commands::
         [--steps 600] [--policy mix|shooter] [--run DIR] [--radius 0.3]
     python -m modsoccer.experiments.diagnostics areas [--runs 0 1] [--rules kernels-max ...]
         [--episodes 20] [--grid 0.08] [--csv areas.csv]
+    python -m modsoccer.experiments.diagnostics dominance --run DIR/seed0/q_decomposition
 
 ``agreement`` compares the projected path (:class:`~modsoccer.perception.projection.Projector`)
 with the camera path frame by frame, and times the projected one
@@ -18,7 +19,8 @@ shooting states seeded rollouts visit (:mod:`modsoccer.states`); ``lines`` measu
 the privileged poses of seeded rollouts, how well candidate binnings of the line image tell
 that the car is near the field's edge, and on which side (:func:`line_report`); ``areas``
 gives the share of modular learning's areas over the field for each of Fig. 7's placements and
-over the states only shooting visits, for each area rule (:func:`area_shares`).
+over the states only shooting visits, for each area rule (:func:`area_shares`); ``dominance``
+which module a learner's summed values follow at its start and end (:mod:`.dominance`).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from modsoccer.behaviours.spec import MODULES, make_space, run_states
 from modsoccer.control.scripted import chase_policy
 from modsoccer.experiments.area_shares import AREA_RULE_SETTINGS, print_area_shares
 from modsoccer.experiments.bench.perception import projector_costs
+from modsoccer.experiments.dominance import print_dominance
 from modsoccer.learning.greedy import GreedyPolicy
 from modsoccer.learning.runfolder import load_run
 from modsoccer.perception import vision
@@ -540,6 +543,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--grid", type=float, default=0.08, help="the field map's spacing, m")
     p.add_argument("--csv", default="areas.csv")
     p.set_defaults(handler=print_area_shares)
+    p = commands.add_parser("dominance", help="which module a learner's summed values follow")
+    p.add_argument("--run", nargs="+", required=True, help="learner run folders (seed<S>/<m>)")
+    p.set_defaults(handler=print_dominance)
     args = parser.parse_args(argv)
     args.handler(args)
 
