@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "modsoccer.experiments.sweep",
     "modsoccer.experiments.calibrate",
     "modsoccer.experiments.bench",
+    "modsoccer.experiments.reality_gap",
     "modsoccer.outputs.recording",
     "modsoccer.outputs.videos",
 )

@@ -21,7 +21,26 @@ def _unlit(physics, scene) -> None:
     scene.ptr.nlight = 0
 
 
-def camera(physics, element, height: int, width: int, lit: bool = False) -> engine.Camera:
+def shade(scene, emission: float, ambient: float, diffuse: float) -> None:
+    """Light a scene: every geom's emission set to ``emission``, the headlight's ambient and
+    the other lights' diffuse term to ``ambient`` and ``diffuse`` (per colour channel).
+
+    The materials are fully emissive (for the robot camera's flat colours); turning emission
+    down and the lights up gives them MuJoCo's shading, faces away from the sun darker.
+    """
+    for i in range(scene.ngeom):
+        scene.geoms[i].emission = emission
+    for i in range(scene.nlight):
+        light = scene.lights[i]
+        if light.headlight:
+            light.ambient[:] = ambient
+        else:
+            light.diffuse[:] = diffuse
+
+
+def camera(
+    physics, element, height: int, width: int, lit: bool = False, scene_callback=None
+) -> engine.Camera:
     """A persistent renderer for an MJCF camera element (or a camera name).
 
     Args:
@@ -31,6 +50,8 @@ def camera(physics, element, height: int, width: int, lit: bool = False) -> engi
         width: Image width, pixels.
         lit: Keep the scene's lights (for the overview); robot cameras render unlit, so that
             colours do not depend on pose or lighting.
+        scene_callback: ``(physics, scene)`` called before each render, in place of the
+            default (none when ``lit``, else dropping the lights).
 
     """
     camera_id = element if isinstance(element, str) else physics.bind(element).element_id
@@ -39,7 +60,7 @@ def camera(physics, element, height: int, width: int, lit: bool = False) -> engi
         height=height,
         width=width,
         camera_id=camera_id,
-        scene_callback=None if lit else _unlit,
+        scene_callback=scene_callback or (None if lit else _unlit),
     )
     gl.track(physics)  # its GL context is freed at exit even if it is never closed
     return cam
@@ -65,7 +86,15 @@ def segmentation_masks(seg: np.ndarray, geoms: dict[str, list[int]]) -> dict[str
 
 
 class FastCamera(observable.Observable):
-    """The robot-camera observable: RGB frames from a persistent :func:`camera`."""
+    """The robot-camera observable: RGB frames from a persistent :func:`camera`.
+
+    Attributes:
+        scene_hook: ``(physics, scene)`` called before each render in place of dropping the
+            lights, or ``None`` (the flat, unlit default). A reality-gap profile
+            (:mod:`modsoccer.perception.reality`) lights and recolours the scene through it.
+        frame_hook: ``(image) -> image`` applied to each rendered frame, or ``None``: the
+            camera's sensor and link (noise, blur, compression, latency) in a profile.
+    """
 
     def __init__(self, element, height: int, width: int) -> None:
         super().__init__(
@@ -75,6 +104,8 @@ class FastCamera(observable.Observable):
         self._height = height
         self._width = width
         self._cache: tuple[object, engine.Camera] | None = None
+        self.scene_hook = None
+        self.frame_hook = None
 
     @property
     def array_spec(self) -> specs.Array:
@@ -85,6 +116,16 @@ class FastCamera(observable.Observable):
         # Called at every reset; build the renderer once per compiled model.
         model = physics.model.ptr
         if self._cache is None or self._cache[0] is not model:
-            self._cache = (model, camera(physics, self._element, self._height, self._width))
+            cam = camera(
+                physics, self._element, self._height, self._width, scene_callback=self._scene
+            )
+            self._cache = (model, cam)
         cam = self._cache[1]
-        return lambda: render(cam)
+        return lambda: self._frame(cam)
+
+    def _scene(self, physics, scene) -> None:
+        (self.scene_hook or _unlit)(physics, scene)
+
+    def _frame(self, cam: engine.Camera) -> np.ndarray:
+        image = render(cam)
+        return image if self.frame_hook is None else self.frame_hook(image)

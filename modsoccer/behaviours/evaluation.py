@@ -30,6 +30,7 @@ from modsoccer.errors import UsageError
 from modsoccer.hidden.refine import table_policy
 from modsoccer.io.provenance import warn_versions
 from modsoccer.learning.runfolder import load_run, read_run_json
+from modsoccer.perception import profiles
 
 HALF_VIEW = math.radians(67.0) / 2  # half the car camera's horizontal field of view
 
@@ -190,15 +191,22 @@ def evaluate_run(
     perception: str | None = None,
     seed: int = 12345,
     which: str = "last",
+    profile: str | None = None,
+    vision: str = "fixed",
 ) -> dict:
-    """Greedy evaluation of a training run's Q table on its module's task."""
+    """Greedy evaluation of a training run's Q table on its module's task, in the reality-gap
+    ``profile`` (:mod:`modsoccer.perception.profiles`) seen by ``vision``: both other than
+    their defaults evaluate with the camera unless ``perception`` says otherwise (and a
+    profile that perturbs the image refuses ``projected``, which renders none).
+    """
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
     run = load_run(run_dir, which)
     if run.record.get("kind", "module") != "module":
         raise UsageError(f"{run_dir} is not a module's training run: evaluate it with its own tool")
     settings = run.settings
-    perception = perception or settings["perception"]
+    gap = not profiles.profile(profile).clean or vision != "fixed"
+    perception = perception or ("camera" if gap else settings["perception"])
     macro = module_env(
         MODULES[settings["module"]],
         seed,
@@ -208,6 +216,8 @@ def evaluate_run(
         keeper=settings.get("keeper"),  # runs made before the keeper was a setting have none
         states=run_states(settings),
         world=settings.get("world"),
+        profile=profile,
+        vision=vision,
     )
     metrics = evaluate_policy(macro, table_policy(run.q, context=run.context), episodes)
     return {
@@ -215,6 +225,8 @@ def evaluate_run(
         "run": str(run_dir),
         "which": which,
         "perception": perception,
+        "world_profile": profiles.canonical(profile),
+        "vision": vision,
         "seed": seed,
         "train_steps": run.record["q_steps"],
         **metrics,
@@ -255,6 +267,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--perception", default=None, help="projected or camera (default: as trained)")
     p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation episodes")
     p.add_argument(
+        "--world",
+        default=None,
+        help="a reality-gap profile: clean (default), lab, harsh, then name=low:high changes "
+        "(modsoccer gap profiles lists them); with the camera: projected has no image",
+    )
+    p.add_argument("--vision", default="fixed", help="fixed or adaptive colour thresholds")
+    p.add_argument(
         "--which",
         default="last",
         choices=("last", "best"),
@@ -274,7 +293,15 @@ def run(args) -> int:
         )
     elif args.run_dir:
         warn_versions(read_run_json(args.run_dir).get("provenance"), args.run_dir)
-        result = evaluate_run(args.run_dir, args.episodes, args.perception, args.seed, args.which)
+        result = evaluate_run(
+            args.run_dir,
+            args.episodes,
+            args.perception,
+            args.seed,
+            args.which,
+            args.world,
+            args.vision,
+        )
     else:
         raise UsageError("give --run DIR, or --baseline random --module NAME")
     print(json.dumps(result) if args.json else " ".join(f"{k}={v}" for k, v in result.items()))

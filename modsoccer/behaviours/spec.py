@@ -126,6 +126,8 @@ def module_env(
     keeper: dict | None = None,
     states: Mapping[str, Any] | None = None,
     world: Mapping[str, Any] | None = None,
+    profile: str | None = None,
+    vision: str = "fixed",
 ):
     """The module's task seen through its state space, one macro-action a step.
 
@@ -139,6 +141,8 @@ def module_env(
         states: Changes to the state settings (a run's ``states``), e.g.
             ``{"shooting": "ball_goal"}``.
         world: Changes to the task's settings (a run's ``world``).
+        profile: A reality-gap profile (:mod:`modsoccer.perception.profiles`).
+        vision: ``fixed`` or ``adaptive`` colour thresholds (camera perception).
 
     Returns:
         A :class:`modsoccer.control.macro.MacroEnv` with a fresh state space.
@@ -152,5 +156,7 @@ def module_env(
         world=world,
         lines=reads_lines(space),
         time_limit=episode_seconds or spec.episode_seconds,
+        profile=profile,
+        vision=vision,
     )
     return MacroEnv(env, perceive, space, macro)

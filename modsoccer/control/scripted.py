@@ -58,3 +58,17 @@ POLICIES: dict[str, Callable[[np.random.Generator], ScriptedPolicy]] = {
     "random": random_policy,
     "chase": chase_policy,
 }
+
+
+def mixed_policy(rng: np.random.Generator, chase_share: float) -> ScriptedPolicy:
+    """Each step :func:`chase_policy` with probability ``chase_share``, else a uniformly random
+    primitive: seeded rollouts that visit both purposeful and arbitrary states (perception's
+    diagnostics compare paths over them).
+    """
+    chase = chase_policy(rng)
+
+    def act(observation: Mapping[str, np.ndarray]) -> int:
+        chasing = rng.uniform() < chase_share
+        return chase(observation) if chasing else int(rng.integers(len(ACTIONS)))
+
+    return act

@@ -21,6 +21,7 @@ from modsoccer.errors import UsageError
 from modsoccer.hidden.refine import HiddenStates, HiddenStateSettings, table_policy
 from modsoccer.learning.loop import Learner, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
+from modsoccer.perception import profiles
 from modsoccer.perception.switch import check_perception, keeper_changes, open_env, world_changes
 from modsoccer.states import reads_lines, shoot_avoid_space
 from modsoccer.world.actions import ACTIONS
@@ -90,9 +91,12 @@ def composite_env(
     keeper: dict | None = None,
     states: dict | None = None,
     world: dict | None = None,
+    profile: str | None = None,
+    vision: str = "fixed",
 ):
     """``shoot_avoid`` seen through the composite state space (of the default state settings
-    with ``states``' changes: the shooter run's), one macro-action a step.
+    with ``states``' changes: the shooter run's), one macro-action a step, in the reality-gap
+    ``profile`` (:func:`~modsoccer.perception.switch.open_env`) seen by ``vision``.
     """
     space = shoot_avoid_space(state_settings(states))
     env, perceive = open_env(
@@ -103,6 +107,8 @@ def composite_env(
         time_limit=episode_seconds,
         lines=reads_lines(space),
         world=world,
+        profile=profile,
+        vision=vision,
     )
     return MacroEnv(env, perceive, space, macro)
 
@@ -120,23 +126,37 @@ class Evaluator:
         keeper: dict | None = None,
         states: dict | None = None,
         world: dict | None = None,
+        profile: str | None = None,
+        vision: str = "fixed",
     ) -> None:
         self.perception, self.episode_seconds, self.macro = perception, episode_seconds, macro
         self.keeper, self.states, self.world = keeper, states, world
+        self.profile, self.vision = profile, vision
         self._env = None
 
     @classmethod
-    def of(cls, settings: CoordinationSettings, modules: ModuleTables) -> Evaluator:
+    def of(
+        cls,
+        settings: CoordinationSettings,
+        modules: ModuleTables,
+        profile: str | None = None,
+        vision: str = "fixed",
+    ) -> Evaluator:
         """The evaluator of ``settings``' perception, episodes, macro-actions and keeper, in
-        the composite space of ``modules``.
+        the composite space of ``modules``; in a reality-gap ``profile`` other than clean, or
+        with another ``vision``, through the camera whatever ``settings`` say (the projected
+        path has no image to perturb).
         """
+        clean = profiles.profile(profile).clean and vision == "fixed"
         return cls(
-            settings.perception,
+            settings.perception if clean else "camera",
             settings.episode_seconds,
             settings.macro,
             settings.keeper,
             modules.states,
             settings.world,
+            profile,
+            vision,
         )
 
     def __call__(
@@ -161,6 +181,8 @@ class Evaluator:
                 self.keeper,
                 self.states,
                 self.world,
+                self.profile,
+                self.vision,
             )
         self._env.env.random_state.seed(seed)
         if isinstance(table, np.ndarray):

@@ -35,7 +35,7 @@ import numpy as np
 import modsoccer
 from modsoccer import states
 from modsoccer.behaviours.spec import MODULES, make_space, run_states
-from modsoccer.control.scripted import chase_policy
+from modsoccer.control.scripted import chase_policy, mixed_policy
 from modsoccer.experiments.area_shares import AREA_RULE_SETTINGS, print_area_shares
 from modsoccer.experiments.bench.perception import projector_costs
 from modsoccer.learning.greedy import GreedyPolicy
@@ -88,8 +88,7 @@ def compare(
     for seed in seeds:
         env = modsoccer.load(task, seed=seed)
         projector = Projector(env)
-        rng = np.random.default_rng(seed)
-        chase = chase_policy(rng)
+        policy = mixed_policy(np.random.default_rng(seed), chase_share)
         cam = None
         for _ in range(episodes):
             timestep = env.reset()
@@ -124,9 +123,7 @@ def compare(
                     union[name] += int((truth[name] | mine).sum())
                 if timestep.last():
                     break
-                chasing = rng.uniform() < chase_share
-                action = chase(timestep.observation) if chasing else int(rng.integers(7))
-                timestep = env.step(action)
+                timestep = env.step(policy(timestep.observation))
         env.close()
     return Comparison(
         frames=frames,

@@ -55,6 +55,12 @@ def _portable(runs: dict[str, str], out: str) -> dict[str, str]:
     }
 
 
+def _gap(profile: str | None, vision: str) -> dict:
+    """What an evaluation records of its reality gap: nothing for the clean world."""
+    out = {"world_profile": profile} if profile and profile != "clean" else {}
+    return out | ({"vision": vision} if vision != "fixed" else {})
+
+
 def train_module(module: str, seed: int, out: str, overrides: dict | None = None) -> dict:
     """Train (or resume, or return) a behaviour module's run in ``out``."""
     settings = settings_for(module, overrides or {})
@@ -72,9 +78,11 @@ def evaluate_fixed(
     eval_seed: int,
     episodes: int,
     out: str,
+    profile: str | None = None,
+    vision: str = "fixed",
 ) -> dict:
-    """Evaluate a coordinator that does not learn, greedily, on held-out episodes; the result
-    is ``out/evaluation.json``.
+    """Evaluate a coordinator that does not learn, greedily, on held-out episodes (in the
+    reality-gap ``profile``, seen by ``vision``); the result is ``out/evaluation.json``.
     """
     path = Path(out) / EVALUATION
     done = read_result(path)
@@ -85,9 +93,11 @@ def evaluate_fixed(
     modules = module_tables(shoot_run, avoid_run)
     coordinator = build(method, modules, s)
     # Each episode's outcome too: Table 1's intervals resample episodes within runs.
-    metrics = Evaluator.of(s, modules)(coordinator.table(), episodes, eval_seed, per_episode=True)
+    evaluator = Evaluator.of(s, modules, profile, vision)
+    metrics = evaluator(coordinator.table(), episodes, eval_seed, per_episode=True)
     result = {
         **coordinator.record(),
+        **_gap(profile, vision),
         "modules": _portable({"shoot": shoot_run, "avoid": avoid_run}, out),
         "settings": settings,
         "eval_seed": eval_seed,
@@ -105,6 +115,8 @@ def evaluate_fixed_methods(
     eval_seed: int,
     episodes: int,
     out: str,
+    profile: str | None = None,
+    vision: str = "fixed",
 ) -> dict:
     """:func:`evaluate_fixed` for several methods in one job (``out/<method>`` each): they
     share the modules and the episodes, and one process is cheaper than four.
@@ -118,6 +130,8 @@ def evaluate_fixed_methods(
             eval_seed,
             episodes,
             str(Path(out) / method),
+            profile,
+            vision,
         )
         for method in methods
     }
@@ -133,10 +147,13 @@ def learn_method(
     episodes: int,
     out: str,
     which: str = "last",
+    profile: str | None = None,
+    vision: str = "fixed",
 ) -> dict:
     """Learn a coordinator (re-learning or modular learning) in ``out``, then evaluate its
     ``which`` table (``last``: what learning ended with; ``best``: the best curve point's) on
-    held-out episodes (``out/evaluation.json``).
+    held-out episodes (``out/evaluation.json``), in the reality-gap ``profile`` seen by
+    ``vision`` (learning itself stays in the clean world).
     """
     out_dir = Path(out)
     path = out_dir / EVALUATION
@@ -175,9 +192,11 @@ def learn_method(
         loop.restore()
     last = loop.run(progress=False)
     run = load_run(out_dir, which)
-    metrics = Evaluator.of(s, modules)(run.q, episodes, eval_seed, run.context, per_episode=True)
+    evaluator = Evaluator.of(s, modules, profile, vision)
+    metrics = evaluator(run.q, episodes, eval_seed, run.context, per_episode=True)
     result = {
         **coordinator.record(),
+        **_gap(profile, vision),
         **record,
         "modules": _portable({"shoot": shoot_run, "avoid": avoid_run}, out),
         "settings": settings,

@@ -13,6 +13,7 @@ from typing import Any
 
 from modsoccer.coordination.methods import select_methods
 from modsoccer.errors import UsageError
+from modsoccer.perception import adaptive, profiles
 from modsoccer.perception.switch import keeper_changes, world_changes
 
 PRESETS = ("quick", "paper", "calibrated")
@@ -74,6 +75,12 @@ class ReproduceSettings:
             with) or ``best`` (the best curve point's). ``last``: a best curve point is picked
             on 40 noisy episodes, and was often the table learning started from (quick preset,
             both runs of modular learning), which says nothing of learning.
+        eval_world: The reality-gap profile of the held-out evaluations
+            (:mod:`modsoccer.perception.profiles`): ``clean`` (the default) or, e.g., ``lab``
+            or ``harsh``. Learning stays in the clean world (as the preset says); a profile
+            other than clean evaluates with the camera (the projected path renders no image).
+        eval_vision: The colour extraction of those evaluations: ``fixed`` or ``adaptive``
+            (:mod:`modsoccer.perception.adaptive`; not ``fixed``: with the camera).
     """
 
     name: str = "custom"
@@ -91,9 +98,13 @@ class ReproduceSettings:
     keeper: dict[str, Any] = field(default_factory=dict)
     world: dict[str, Any] = field(default_factory=dict)
     methods: tuple[str, ...] | str = "paper"
+    eval_world: str = "clean"
+    eval_vision: str = "fixed"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "methods", select_methods(self.methods))
+        object.__setattr__(self, "eval_world", profiles.canonical(self.eval_world))
+        adaptive.extractor(self.eval_vision)  # an unknown one is refused in one line
         object.__setattr__(self, "keeper", keeper_changes(self.keeper))
         object.__setattr__(self, "world", world_changes(self.world))
         if self.modules not in MODULE_SOURCES:
@@ -117,6 +128,17 @@ class ReproduceSettings:
             raise UsageError(f"learner_table must be last or best, got {self.learner_table!r}")
         if self.eval_episodes < 1:
             raise UsageError(f"eval_episodes must be positive, got {self.eval_episodes}")
+
+    def evaluation(self) -> dict:
+        """The evaluation jobs' reality-gap arguments: none for the clean world with fixed
+        vision (so that an experiment's jobs are those it always had).
+        """
+        out = {}
+        if self.eval_world != "clean":
+            out["profile"] = self.eval_world
+        if self.eval_vision != "fixed":
+            out["vision"] = self.eval_vision
+        return out
 
     def ships(self, module: str) -> bool:
         """Whether ``module`` comes from the package's runs (where it has one for the seed)."""

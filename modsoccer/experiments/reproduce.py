@@ -78,6 +78,7 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
             "avoid_run": runs["avoid"],
             "eval_seed": settings.eval_seed + seed,
             "episodes": settings.eval_episodes,
+            **settings.evaluation(),
         }
         chosen = [m for m in ALL_FIXED if m in settings.methods]
         fixed = {
@@ -126,6 +127,8 @@ def reproduce(
         stored = json.loads(previous.read_text()).get("settings")
         if stored is not None:  # an experiment from before --methods ran the paper's six
             stored.setdefault("methods", list(METHODS))
+            stored.setdefault("eval_world", "clean")  # and before issue 24's profiles
+            stored.setdefault("eval_vision", "fixed")
         if stored is not None and stored != json.loads(json.dumps(record["settings"])):
             raise UsageError(
                 f"{out} holds an experiment of other settings: use another --out, or the same "
@@ -166,6 +169,15 @@ def add_parser(subparsers) -> None:
         help="paper (the paper's six), all (and the later methods), or names separated by "
         "commas (default: the preset's, paper)",
     )
+    p.add_argument(
+        "--world",
+        default=None,
+        help="evaluate every method in this reality-gap profile (clean, lab, harsh, then "
+        "name=low:high changes): learned clean, evaluated with the camera (default: preset's)",
+    )
+    p.add_argument(
+        "--vision", default=None, help="fixed or adaptive colour thresholds in the evaluations"
+    )
     p.add_argument("--out", required=True, help="the experiment's folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -190,6 +202,10 @@ def run(args: argparse.Namespace) -> int:
         changes["hidden_states"] = True
     if args.methods is not None:
         changes["methods"] = args.methods
+    if args.world is not None:
+        changes["eval_world"] = args.world
+    if args.vision is not None:
+        changes["eval_vision"] = args.vision
     settings = dataclasses.replace(settings, **changes)
     if settings.modules != "train":
         for seed in range(settings.seeds):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from modsoccer.tasks.camera import camera
+from modsoccer.tasks.camera import camera, shade
 from modsoccer.world import gl
 
 
@@ -107,15 +107,7 @@ class Overview:
 
     def _shade(self, physics, scene) -> None:
         s = self.settings
-        for i in range(scene.ngeom):
-            geom = scene.geoms[i]
-            geom.emission = s.emission
-        for i in range(scene.nlight):
-            light = scene.lights[i]
-            if light.headlight:
-                light.ambient[:] = s.ambient
-            else:
-                light.diffuse[:] = s.diffuse
+        shade(scene, s.emission, s.ambient, s.diffuse)
 
     def __call__(self) -> np.ndarray:
         """One frame, (H, W, 3) uint8 RGB, copied out of the renderer's buffer."""

@@ -311,7 +311,8 @@ class Projector:
             self._cam = model.camera(element).id
         else:
             self._cam = physics.bind(element).element_id
-        fovy = math.radians(float(model.cam_fovy[self._cam]))
+        self._fovy = float(model.cam_fovy[self._cam])
+        fovy = math.radians(self._fovy)
         f = (self.height / 2) / math.tan(fovy / 2)
         tx, ty = (self.width / 2) / f, (self.height / 2) / f
         near = float(model.vis.map.znear * model.stat.extent)
@@ -488,6 +489,13 @@ class Projector:
         self._summary = self._work[summary : summary + kernels.SUMMARY * n].view(np.float64)
         self._bboxes = self._work[lay[kernels.L_BBOXES] :][: kernels.BBOX * n]
         self._data = None  # the mjData views are rebound at the next frame
+
+    def follow_camera(self, physics) -> None:
+        """Take up a change of the camera's field of view in the model (a reality-gap profile
+        draws one an episode); its pose is read every frame anyway.
+        """
+        if float(physics.model.ptr.cam_fovy[self._cam]) != self._fovy:
+            self._compile(physics)
 
     # ----------------------------------------------------------------- per frame
     def labels(self, physics) -> np.ndarray:

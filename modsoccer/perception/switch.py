@@ -16,8 +16,9 @@ import dm_env
 import modsoccer
 from modsoccer.config import lookup, override
 from modsoccer.errors import UsageError
-from modsoccer.perception import vision
+from modsoccer.perception import adaptive, profiles, reality
 from modsoccer.perception.percept import Percept
+from modsoccer.perception.profiles import Profile
 from modsoccer.perception.projection import Projector
 from modsoccer.tasks import KeeperSettings, TaskSettings, settings_from_options
 from modsoccer.tasks.soccer import COLLISION_RULES
@@ -96,6 +97,23 @@ def world_changes(changes: Mapping[str, Any] | None) -> dict[str, Any]:
     return out
 
 
+def check_profile(perception: str, spec: str | Profile | None) -> Profile:
+    """The reality-gap profile ``spec`` names (:func:`modsoccer.perception.profiles.profile`),
+    checked against ``perception``.
+
+    Raises:
+        UsageError: An unknown profile or a bad value, or one that perturbs the image with
+            ``projected`` perception (it renders no image to perturb), in one line.
+    """
+    prof = profiles.profile(spec)
+    if perception == "projected" and prof.needs_camera():
+        raise UsageError(
+            f"world profile {prof.name!r} perturbs the camera image, and projected perception "
+            "renders no image to perturb: use camera perception"
+        )
+    return prof
+
+
 def open_env(
     task: str,
     seed: int | None,
@@ -103,6 +121,8 @@ def open_env(
     keeper: Mapping[str, Any] | None = None,
     lines: bool = True,
     world: Mapping[str, Any] | None = None,
+    profile: str | Profile | None = None,
+    vision: str = "fixed",
     **options,
 ):
     """An environment and the function that turns its timesteps into percepts.
@@ -120,20 +140,37 @@ def open_env(
             reads no line image (:func:`modsoccer.states.reads_lines`).
         world: Changes to the task's :class:`~modsoccer.tasks.TaskSettings` (a run's
             ``world`` setting, :func:`world_settings`); ``None`` or empty: the defaults.
+        profile: A reality-gap profile (:mod:`modsoccer.perception.profiles`): ``None`` or
+            ``clean`` for today's world; one that perturbs the image needs ``camera``.
+        vision: The camera path's colour extraction (:mod:`modsoccer.perception.adaptive`):
+            ``fixed`` thresholds, or ``adaptive`` ones set from each frame.
         **options: :class:`modsoccer.tasks.TaskSettings` fields.
 
     Returns:
         ``(env, perceive)``; call ``perceive(timestep)`` after each reset or step.
     """
     check_perception(perception)
+    prof = check_profile(perception, profile)
+    extract = adaptive.extractor(vision)
+    if vision != "fixed" and perception != "camera":
+        raise UsageError(f"vision {vision!r} reads camera images: use camera perception")
     if keeper:
         options["keeper"] = keeper_settings(keeper)
     options["render_camera"] = perception == "camera"
     if world:
         options = {"settings": world_settings(world, settings_from_options(**options))}
     env = modsoccer.load(task, seed=seed, **options)
+    reality.attach(env, prof)
     if perception == "camera":
-        return env, lambda timestep: vision.extract(timestep.observation["camera"])
+        return env, lambda timestep: extract(timestep.observation["camera"])
 
     projector = Projector(env, lines=lines)
+    if "fov" in prof.names():
+
+        def perceive(timestep: dm_env.TimeStep) -> Percept:
+            if timestep.first():
+                projector.follow_camera(env.physics)
+            return projector.percept(env.physics)
+
+        return env, perceive
     return env, lambda timestep: projector.percept(env.physics)

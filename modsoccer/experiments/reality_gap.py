@@ -1,0 +1,317 @@
+"""The reality gap measured (issue 24): vision's per-object state agreement with the
+privileged poses' ground truth under a profile, and the paper's methods, trained clean,
+evaluated under one (``modsoccer gap agreement|methods|profiles``).
+
+``agreement`` rolls out seeded episodes of ``shoot_avoid`` with the camera on, in a profile,
+and compares each object's discrete state as vision reads it from the (perturbed) frame with
+the state the projected path gives from the poses through the camera as mounted this episode
+(tilt and field of view included: a wrong camera pose is the policy's problem, which domain
+randomisation addresses, not vision's): the ground truth. A frame is compared with the truth
+of the moment it shows: with latency, the poses of ``latency`` steps before (vision cannot
+see what has not arrived; what latency costs shows in the methods' drop).
+
+``methods`` re-evaluates the coordinators of a ``modsoccer reproduce`` folder under profiles,
+with the camera, each on the first episodes of its own held-out seed. The profile's draws are
+seeded by the episode, so an episode under ``lab`` is the ``clean`` one perturbed, and each
+method's share of its clean figures gets a paired bootstrap interval.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+import modsoccer
+from modsoccer import states
+from modsoccer.control.scripted import mixed_policy
+from modsoccer.coordination.learner import Evaluator
+from modsoccer.coordination.runs import EVALUATION, load_coordinator, read_result
+from modsoccer.errors import UsageError
+from modsoccer.experiments.statistics import RESAMPLES, SEED, STATISTICS, Episodes
+from modsoccer.io.atomic import write_json
+from modsoccer.perception import adaptive, profiles, reality
+from modsoccer.perception.projection import Projector
+
+OBJECTS = ("ball", "goal", "lines", "keeper")
+
+
+def object_spaces() -> dict[str, states.StateSpace]:
+    """Fresh state spaces of each object, as the composite (the paper's 11 x 23 x 4 x 11)
+    reads them, keyed by :data:`OBJECTS`.
+    """
+    shooting, avoiding = states.shoot_avoid_space().spaces
+    return dict(zip(OBJECTS, (*shooting.spaces, avoiding), strict=True))
+
+
+def agreement(
+    prof: str | profiles.Profile,
+    seeds: tuple[int, ...] = (0, 1, 2),
+    episodes: int = 2,
+    steps: int = 100,
+    vision: str = "fixed",
+    chase_share: float = 0.5,
+) -> dict:
+    """Per-object state agreement (%) of vision under ``prof`` with the ground truth.
+
+    Each step follows the scripted chase policy with probability ``chase_share`` and a random
+    primitive otherwise (as :func:`modsoccer.experiments.diagnostics.compare` does).
+
+    Returns:
+        ``{"profile", "vision", "frames", "agreement": {object: %}, "all": %}``.
+    """
+    prof = profiles.profile(prof)
+    same = dict.fromkeys(OBJECTS, 0)
+    together = frames = 0
+    for seed in seeds:
+        env = modsoccer.load("shoot_avoid", seed=seed)
+        gap = reality.attach(env, prof)
+        perceive = adaptive.perceiver(vision)
+        projector = Projector(env)
+        policy = mixed_policy(np.random.default_rng(seed), chase_share)
+        for _ in range(episodes):
+            timestep = env.reset()
+            projector.follow_camera(env.physics)
+            latency = gap.draw.get("latency", 0) if gap is not None else 0
+            seen_spaces, true_spaces = object_spaces(), object_spaces()
+            truths: deque = deque()
+            for _ in range(steps):
+                seen = perceive(timestep)
+                truth = projector.percept(env.physics)
+                if not truths:
+                    truths.extend([truth] * latency)
+                truths.append(truth)
+                shown = truths.popleft()
+                agree = [
+                    seen_spaces[k].encode(seen) == true_spaces[k].encode(shown) for k in OBJECTS
+                ]
+                for k, ok in zip(OBJECTS, agree, strict=True):
+                    same[k] += ok
+                together += all(agree)
+                frames += 1
+                if timestep.last():
+                    break
+                timestep = env.step(policy(timestep.observation))
+        env.close()
+    pct = {k: 100.0 * v / frames for k, v in same.items()}
+    return {
+        "profile": prof.name,
+        "vision": vision,
+        "frames": frames,
+        "agreement": pct,
+        "all": 100.0 * together / frames,
+    }
+
+
+def method_folders(experiment: str | Path, methods: tuple[str, ...] | None = None) -> list[Path]:
+    """The finished coordinators of a reproduce folder (``seed<S>/<method>``), in order."""
+    root = Path(experiment)
+    found = sorted(p.parent for p in root.glob(f"seed*/*/{EVALUATION}"))
+    found = [p for p in found if methods is None or p.name in methods]
+    if not found:
+        raise UsageError(f"{root} holds no finished coordinator (seed*/METHOD/{EVALUATION})")
+    return found
+
+
+def evaluate_folder(
+    folder: Path, prof: str | None, episodes: int, vision: str = "fixed", perception=None
+) -> dict:
+    """One coordinator greedily on its own held-out episodes (the first ``episodes``), under
+    ``prof``; the camera unless ``perception`` says otherwise for a clean profile.
+    """
+    result = read_result(folder / EVALUATION) or {}
+    # The table the experiment's own held-out evaluation used (a learner's last or best).
+    coordinator, table, s, mapper = load_coordinator(folder, result.get("table", "best"))
+    if mapper is not None:
+        raise UsageError(f"{folder}: a table with split hidden states is not evaluated here")
+    evaluator = Evaluator(
+        perception or "camera",
+        s.episode_seconds,
+        s.macro,
+        s.keeper,
+        coordinator.modules.states,
+        s.world,
+        prof,
+        vision,
+    )
+    return evaluator(table, episodes, int(result["eval_seed"]), per_episode=True)
+
+
+def paired_ratio(
+    clean: list[Episodes], other: list[Episodes], statistic: str, confidence: float = 0.95
+) -> tuple[float, float, float]:
+    """``other``'s figure over ``clean``'s (means over runs), and its interval by a paired
+    bootstrap: the runs, then within each run the same episodes for both (the profile's
+    episodes are the clean ones' with the same seeds, perturbed).
+    """
+    fn = STATISTICS[statistic]
+
+    def mean(runs: list[Episodes]) -> float:
+        return float(np.nanmean([fn(r, np.arange(len(r.scored))[None])[0] for r in runs]))
+
+    rng = np.random.default_rng(SEED)
+    picks = rng.integers(len(clean), size=(RESAMPLES, len(clean)))
+    idx = [rng.integers(len(r.scored), size=(RESAMPLES, len(r.scored))) for r in clean]
+    cols = np.arange(RESAMPLES)[:, None]
+    c = np.stack([fn(r, i) for r, i in zip(clean, idx, strict=True)])[picks, cols]
+    o = np.stack([fn(r, i) for r, i in zip(other, idx, strict=True)])[picks, cols]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratios = np.nanmean(o, axis=1) / np.nanmean(c, axis=1)
+    tail = 100.0 * (1.0 - confidence) / 2.0
+    low, high = np.nanpercentile(ratios[np.isfinite(ratios)], [tail, 100.0 - tail])
+    return mean(other) / mean(clean), float(low), float(high)
+
+
+def evaluate_methods(
+    experiment: str | Path,
+    worlds: list[str],
+    episodes: int,
+    vision: str = "fixed",
+    methods: tuple[str, ...] | None = None,
+    progress=None,
+) -> dict:
+    """Every finished coordinator of ``experiment`` under each profile of ``worlds``, with the
+    camera, on the first ``episodes`` of its held-out episodes.
+
+    Returns:
+        ``{"episodes", "vision", "worlds", "runs": {world: {method: [per-run metrics]}}}``,
+        each run's metrics as :func:`~modsoccer.behaviours.evaluation.evaluate_policy` gives
+        them (with ``per_episode``).
+    """
+    if episodes < 1:
+        raise UsageError(f"--episodes must be positive, got {episodes}")
+    worlds = [profiles.canonical(w) for w in worlds]
+    folders = method_folders(experiment, methods)
+    runs: dict = {w: {} for w in worlds}
+    for world in worlds:
+        for folder in folders:
+            metrics = evaluate_folder(folder, world, episodes, vision)
+            runs[world].setdefault(folder.name, []).append(metrics)
+            if progress is not None:
+                progress(world, folder, metrics)
+    return {"episodes": episodes, "vision": vision, "worlds": worlds, "runs": runs}
+
+
+def drops(result: dict, baseline: str = "clean") -> list[dict]:
+    """Each method's figures under each profile, and their share of ``baseline``'s (the
+    camera in the clean world) with paired bootstrap intervals: one row per (world, method).
+    """
+    runs = result["runs"]
+    rows = []
+    for world, methods in runs.items():
+        for method, metrics in methods.items():
+            row = {"world": world, "method": method, "runs": len(metrics)}
+            eps = [Episodes.of(m) for m in metrics]
+            for stat in ("success_pct", "steps_to_collision"):
+                fn = STATISTICS[stat]
+                row[stat] = float(
+                    np.nanmean([fn(e, np.arange(len(e.scored))[None])[0] for e in eps])
+                )
+                if baseline in runs and method in runs[baseline]:
+                    base = [Episodes.of(m) for m in runs[baseline][method]]
+                    ratio, lo, hi = paired_ratio(base, eps, stat)
+                    row[f"{stat}_share"] = ratio
+                    row[f"{stat}_share_ci"] = (lo, hi)
+            rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------- command
+def add_parser(subparsers) -> None:
+    """Register ``modsoccer gap``."""
+    p = subparsers.add_parser(
+        "gap",
+        help="the reality gap: vision's agreement and the methods' drop under a world profile",
+        description=__doc__.splitlines()[0],
+    )
+    p.add_argument("what", choices=("agreement", "methods", "profiles"), help="what to measure")
+    p.add_argument(
+        "--world",
+        action="append",
+        default=None,
+        help="a world profile (clean, lab, harsh, then name=low:high changes); repeat for "
+        "several (methods: add clean for the shares)",
+    )
+    p.add_argument("--vision", default="fixed", help="fixed or adaptive thresholds")
+    p.add_argument("--experiment", help="methods: a modsoccer reproduce folder")
+    p.add_argument("--methods", default=None, help="methods: names separated by commas")
+    p.add_argument("--episodes", type=int, default=None, help="episodes (a run, or a seed)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="agreement: seeds")
+    p.add_argument("--steps", type=int, default=80, help="agreement: steps an episode")
+    p.add_argument(
+        "--each", action="store_true", help="agreement: also each perturbation of the profile alone"
+    )
+    p.add_argument("--out", default=None, help="write the result as JSON here")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    """Entry point of ``modsoccer gap``."""
+    worlds = args.world or ["lab"]
+    adaptive.extractor(args.vision)  # an unknown vision is refused before any work
+    for world in worlds:
+        profiles.profile(world)
+    if args.what == "profiles":
+        print("\n".join(profiles.describe()))
+        return 0
+    if args.what == "agreement":
+        result = _agreement_command(args, worlds)
+    else:
+        if not args.experiment:
+            raise UsageError("gap methods needs --experiment DIR (a modsoccer reproduce folder)")
+        methods = tuple(args.methods.split(",")) if args.methods else None
+        result = evaluate_methods(
+            args.experiment,
+            worlds,
+            args.episodes or 30,
+            args.vision,
+            methods,
+            progress=None if args.json else _progress,
+        )
+        result["rows"] = drops(result)
+        if not args.json:
+            for row in result["rows"]:
+                print(_row_line(row))
+    if args.out:
+        write_json(Path(args.out), result)
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def _agreement_command(args, worlds: list[str]) -> dict:
+    rows = []
+    for world in worlds:
+        prof = profiles.profile(world)
+        parts = [prof] + ([prof.only(n) for n in prof.names()] if args.each else [])
+        for part in parts:
+            r = agreement(part, tuple(args.seeds), args.episodes or 2, args.steps, args.vision)
+            r["of"] = prof.name
+            rows.append(r)
+            if not args.json:
+                cells = " ".join(f"{k}={v:.1f}" for k, v in r["agreement"].items())
+                print(f"{r['profile']}: {cells} all={r['all']:.1f} ({r['frames']} frames)")
+    return {"vision": args.vision, "rows": rows}
+
+
+def _progress(world: str, folder: Path, metrics: dict) -> None:
+    print(
+        f"  {world} {folder.parent.name}/{folder.name}: success {metrics['success_pct']:.1f} %, "
+        f"steps to collision {metrics.get('mean_steps_to_collision', float('nan')):.1f}",
+        flush=True,
+    )
+
+
+def _row_line(row: dict) -> str:
+    out = f"{row['world']} {row['method']}: success {row['success_pct']:.1f} %"
+    if "success_pct_share" in row:
+        lo, hi = row["success_pct_share_ci"]
+        out += f" ({100 * row['success_pct_share']:.0f} % of clean, {100 * lo:.0f}-{100 * hi:.0f})"
+    out += f", steps to collision {row['steps_to_collision']:.1f}"
+    if "steps_to_collision_share" in row:
+        lo, hi = row["steps_to_collision_share_ci"]
+        out += f" ({100 * row['steps_to_collision_share']:.0f} %, {100 * lo:.0f}-{100 * hi:.0f})"
+    return out

@@ -1,0 +1,239 @@
+"""Reality-gap profiles (issue 24): each perturbation changes what it names and nothing else,
+a profile is deterministic per seed, bad specs are one-line errors with exit code 2, and the
+remedies and measures behave as documented.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+import modsoccer
+from modsoccer.cli import main
+from modsoccer.errors import UsageError
+from modsoccer.experiments.presets import ReproduceSettings
+from modsoccer.experiments.reality_gap import paired_ratio
+from modsoccer.experiments.statistics import Episodes
+from modsoccer.perception import adaptive, profiles, reality
+from modsoccer.perception.switch import open_env
+from modsoccer.tasks.camera import render, segmentation_masks
+
+SEED = 0
+ACTIONS = (1, 1, 0, 2, 1, 1)  # a fixed primitive sequence: forward, steering both ways
+
+
+def rollout(spec: str | None, seed: int = SEED, steps: int = len(ACTIONS)):
+    """Frames (the reset's, then each step's), final qpos, and the profile's draw."""
+    env = modsoccer.load("shoot_avoid", seed=seed)
+    gap = reality.attach(env, spec)
+    timestep = env.reset()
+    frames = [timestep.observation["camera"]]
+    for action in ACTIONS[:steps]:
+        timestep = env.step(action)
+        frames.append(timestep.observation["camera"])
+    qpos = env.physics.data.qpos.copy()
+    draw = gap.draw if gap is not None else None
+    return env, frames, qpos, draw
+
+
+@pytest.fixture(scope="module")
+def clean():
+    env, frames, qpos, _ = rollout(None)
+    geoms = env.task.object_geoms(env.physics)
+    cam = env.task.task_observables["camera"]._cache[1]
+    env.close()
+    return frames, qpos, geoms, cam
+
+
+# ----------------------------------------------------------------------------- specs
+@pytest.mark.parametrize(
+    "spec",
+    ["bogus", "lab,noise=-1:3", "lab,latency=0.5:1", "lab,colour=1:2", "lab,blur=3:1", "lab,jpeg"],
+)
+def test_bad_profiles_are_one_line_errors(spec):
+    with pytest.raises(UsageError) as err:
+        profiles.profile(spec)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["gap", "agreement", "--world", "nowhere"],
+        ["gap", "agreement", "--world", "lab,tilt=0:45"],
+        ["gap", "agreement", "--world", "lab", "--vision", "psychic"],
+        ["evaluate", "--run", "modsoccer/data/modules/avoid-seed0", "--world", "harsh,noise=99"],
+    ],
+)
+def test_bad_profiles_exit_2(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and "\n" not in err
+
+
+def test_specs_read_back_canonically():
+    assert profiles.profile("lab").name == "lab"
+    assert profiles.profile(" lab ").ranges == profiles.profile("lab").ranges
+    changed = profiles.profile("lab,noise=1:2,jpeg=off")
+    assert dict((n, (lo, hi)) for n, lo, hi in changed.ranges)["noise"] == (1.0, 2.0)
+    assert "jpeg" not in changed.names()
+    assert profiles.profile(changed.name) == changed
+    assert profiles.profile("clean").clean and not profiles.profile("clean,latency=1").clean
+
+
+def test_the_projected_path_refuses_image_profiles_and_takes_world_ones():
+    with pytest.raises(UsageError, match="projected perception renders no image"):
+        open_env("avoid", 0, "projected", profile="lab")
+    env, perceive = open_env("avoid", 0, "projected", profile="clean,keeper_speed=0.5:0.5")
+    perceive(env.reset())
+    assert env.task.settings.keeper.speed == pytest.approx(0.15)
+    env.close()
+    with pytest.raises(UsageError):
+        open_env("avoid", 0, "projected", vision="adaptive")
+
+
+def test_reproduce_settings_check_the_evaluation_world():
+    with pytest.raises(UsageError):
+        ReproduceSettings(eval_world="moon")
+    with pytest.raises(UsageError):
+        ReproduceSettings(eval_vision="psychic")
+    assert ReproduceSettings().evaluation() == {}
+    assert ReproduceSettings(eval_world="lab").evaluation() == {"profile": "lab"}
+
+
+# ----------------------------------------------------------------------------- determinism
+def test_a_profile_is_deterministic_per_seed():
+    _, frames_a, qpos_a, draw_a = rollout("harsh", steps=3)
+    _, frames_b, qpos_b, draw_b = rollout("harsh", steps=3)
+    assert draw_a == draw_b
+    assert all(np.array_equal(a, b) for a, b in zip(frames_a, frames_b, strict=True))
+    assert np.array_equal(qpos_a, qpos_b)
+    _, _, _, draw_c = rollout("harsh", seed=SEED + 1, steps=0)
+    assert draw_c != draw_a
+
+
+def test_the_draw_leaves_the_episodes_stream_alone(clean):
+    """A profile reads the environment's random state and never draws from it: the episode
+    starts where the clean one does (paired episodes).
+    """
+    env, *_ = rollout("lab", steps=0)
+    env_clean = modsoccer.load("shoot_avoid", seed=SEED)
+    env_clean.reset()
+    env.reset(), env_clean.reset()  # the second episode of each
+    assert np.array_equal(env.physics.data.qpos, env_clean.physics.data.qpos)
+
+
+# ----------------------------------------------------------------------------- one at a time
+@pytest.mark.parametrize("spec", ["clean,light=0.8:0.8", "clean,blur=1:1", "clean,jpeg=40:40"])
+def test_image_perturbations_change_the_frame_and_not_the_world(spec, clean):
+    frames, qpos, _, _ = clean
+    _, seen, seen_qpos, _ = rollout(spec)
+    assert np.array_equal(seen_qpos, qpos)
+    assert not np.array_equal(seen[0], frames[0])
+
+
+def test_sensor_perturbations_are_functions_of_the_clean_frame(clean):
+    frames = clean[0]
+    _, seen, _, draw = rollout("clean,blur=1.2:1.2,exposure=0.8:0.8", steps=0)
+    expected = np.clip(cv2.GaussianBlur(frames[0], (0, 0), 1.2) * np.float32(0.8) + 0.5, 0, 255)
+    assert np.array_equal(seen[0], expected.astype(np.uint8))
+
+
+@pytest.mark.parametrize("name", ["hue", "saturation", "value"])
+def test_paint_changes_the_painted_objects_only(name, clean):
+    frames, qpos, geoms, cam = clean
+    _, seen, seen_qpos, draw = rollout(
+        f"clean,{name}=0.7:0.7" if name != "hue" else "clean,hue=20:20"
+    )
+    assert np.array_equal(seen_qpos, qpos)
+    # The reset frame: the clean rollout's segmentation is of its last frame, so re-render.
+    env = modsoccer.load("shoot_avoid", seed=SEED)
+    env.reset()
+    cam = env.task.task_observables["camera"]._cache[1]
+    masks = segmentation_masks(render(cam, segmentation=True), env.task.object_geoms(env.physics))
+    painted = np.any(list(masks.values()), axis=0)
+    carpet_geom = env.physics.model.name2id("carpet", "geom")
+    seg = render(cam, segmentation=True)
+    painted |= seg[..., 0] == carpet_geom
+    env.close()
+    changed = np.any(seen[0] != frames[0], axis=-1)
+    assert changed.any()
+    assert not (changed & ~painted).any()
+
+
+def test_tilt_and_fov_move_the_camera_not_the_world(clean):
+    frames, qpos, _, _ = clean
+    env, seen, seen_qpos, _ = rollout("clean,tilt=3:3,fov=-2:-2", steps=0)
+    cam = env.physics.bind(env.task.car.camera)
+    assert cam.fovy == pytest.approx(58.0)
+    nominal = modsoccer.load("shoot_avoid", seed=SEED)
+    nominal.reset()
+    assert not np.allclose(cam.quat, nominal.physics.bind(nominal.task.car.camera).quat)
+    assert np.array_equal(env.physics.data.qpos, nominal.physics.data.qpos)
+    assert not np.array_equal(seen[0], frames[0])
+
+
+def test_latency_delays_the_frames(clean):
+    frames = clean[0]
+    _, seen, _, _ = rollout("clean,latency=2:2")
+    assert np.array_equal(seen[0], frames[0]) and np.array_equal(seen[2], frames[0])
+    assert all(np.array_equal(seen[t], frames[t - 2]) for t in range(2, len(frames)))
+
+
+def test_world_perturbations_change_the_physics_only(clean):
+    frames, qpos, _, _ = clean
+    spec = "clean,wheel_friction=0.5:0.5,ball_mass=2:2,keeper_speed=1.5:1.5"
+    env, seen, seen_qpos, _ = rollout(spec)
+    assert np.array_equal(seen[0], frames[0])  # the world has not moved yet
+    assert not np.array_equal(seen_qpos, qpos)
+    assert env.task.settings.keeper.speed == pytest.approx(0.45)
+    nominal = modsoccer.load("shoot_avoid", seed=SEED)
+    nominal.reset()
+    ball = env.task.object_geoms(env.physics)["ball"][0]
+    body = env.physics.model.geom_bodyid[ball]
+    assert env.physics.model.body_mass[body] == pytest.approx(
+        2 * nominal.physics.model.body_mass[body]
+    )
+
+
+def test_world_perturbations_at_one_are_the_clean_world(clean):
+    """Friction, mass and speed at a factor of 1 give the clean trajectory bit for bit: the
+    wheels' contact takes its friction and nothing else from the change.
+    """
+    _, seen, seen_qpos, _ = rollout("clean,wheel_friction=1:1,ball_mass=1:1,keeper_speed=1:1")
+    assert np.array_equal(seen_qpos, clean[1])
+    assert all(np.array_equal(a, b) for a, b in zip(seen, clean[0], strict=True))
+
+
+# ----------------------------------------------------------------------------- remedies
+def test_adaptive_vision_keeps_lines_that_a_darker_exposure_hides():
+    _, seen, _, _ = rollout("clean,exposure=0.7:0.7", steps=0)
+    assert vision_lines(seen[0], "fixed") is None
+    assert vision_lines(seen[0], "adaptive") is not None
+
+
+def vision_lines(image, mode):
+    return adaptive.extractor(mode)(image).lines
+
+
+def test_adaptive_vision_reads_the_clean_frames_as_fixed_vision_does(clean):
+    for frame in clean[0]:
+        a, f = adaptive.extract_adaptive(frame), adaptive.extractor("fixed")(frame)
+        assert (a.ball is None) == (f.ball is None) and (a.goal is None) == (f.goal is None)
+        assert (a.lines is None) == (f.lines is None)
+
+
+def test_paired_ratio_of_the_same_episodes_is_one():
+    rng = np.random.default_rng(0)
+    runs = [
+        Episodes(rng.random(20) < 0.5, rng.integers(10, 300, 20).astype(float), np.ones(20))
+        for _ in range(2)
+    ]
+    ratio, lo, hi = paired_ratio(runs, runs, "success_pct")
+    assert ratio == pytest.approx(1.0) and lo == pytest.approx(1.0) and hi == pytest.approx(1.0)
+    halved = [
+        Episodes(r.scored & (np.arange(20) % 2 == 0), r.primitives, r.collisions) for r in runs
+    ]
+    ratio, lo, hi = paired_ratio(runs, halved, "success_pct")
+    assert lo <= ratio <= hi < 1.0
