@@ -11,6 +11,7 @@ import pytest
 
 import modsoccer
 from modsoccer.cli import main
+from modsoccer.coordination.learner import CoordinationSettings
 from modsoccer.errors import UsageError
 from modsoccer.experiments.presets import ReproduceSettings
 from modsoccer.experiments.reality_gap import paired_ratio
@@ -237,3 +238,30 @@ def test_paired_ratio_of_the_same_episodes_is_one():
     ]
     ratio, lo, hi = paired_ratio(runs, halved, "success_pct")
     assert lo <= ratio <= hi < 1.0
+
+
+# ----------------------------------------------------------------------------- randomisation
+def test_domain_randomisation_is_checked_against_the_perception():
+    s = CoordinationSettings(randomise={"tilt": [-2, 2], "latency": [0, 1]})
+    s.check()
+    assert s.randomise == {"tilt": [-2.0, 2.0], "latency": [0.0, 1.0]}
+    with pytest.raises(UsageError, match="projected perception renders no image"):
+        CoordinationSettings(randomise={"noise": [1, 2]}).check()
+    with pytest.raises(UsageError):
+        CoordinationSettings(randomise={"gravity": [0, 1]})
+
+
+def test_the_projected_path_delays_its_percepts_as_the_camera_its_frames():
+    percepts = {}
+    for spec in ("clean", "clean,latency=2:2"):
+        env, perceive = open_env("avoid", 0, "projected", profile=spec)
+        timestep = env.reset()
+        seen = [perceive(timestep)]
+        for action in ACTIONS:
+            timestep = env.step(action)
+            seen.append(perceive(timestep))
+        percepts[spec] = seen
+        env.close()
+    clean, late = percepts["clean"], percepts["clean,latency=2:2"]
+    assert late[:3] == [clean[0]] * 3
+    assert late[2:] == clean[:-2]

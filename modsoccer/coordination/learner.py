@@ -22,7 +22,13 @@ from modsoccer.hidden.refine import HiddenStates, HiddenStateSettings, table_pol
 from modsoccer.learning.loop import Learner, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
 from modsoccer.perception import profiles
-from modsoccer.perception.switch import check_perception, keeper_changes, open_env, world_changes
+from modsoccer.perception.switch import (
+    check_perception,
+    check_profile,
+    keeper_changes,
+    open_env,
+    world_changes,
+)
 from modsoccer.states import reads_lines, shoot_avoid_space
 from modsoccer.world.actions import ACTIONS
 
@@ -49,6 +55,11 @@ class CoordinationSettings(LoopSettings):
             modules should have learned against the same keeper.
         world: Changes to ``shoot_avoid``'s :class:`~modsoccer.tasks.TaskSettings` (dotted
             names, :func:`~modsoccer.perception.switch.world_settings`); empty: its own.
+        randomise: Domain randomisation of the learning episodes (issue 24): perturbation ->
+            ``[low, high]`` (:mod:`modsoccer.perception.profiles`), drawn per episode; with
+            ``projected`` perception only those it can take (the world's, the camera's pose
+            and field of view, latency). The curve's and the held-out evaluations are not
+            randomised. Empty: none.
     """
 
     steps: int = 300_000
@@ -68,10 +79,14 @@ class CoordinationSettings(LoopSettings):
     hidden: HiddenStateSettings = field(default_factory=HiddenStateSettings)
     keeper: dict[str, Any] = field(default_factory=dict)
     world: dict[str, Any] = field(default_factory=dict)
+    randomise: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keeper", keeper_changes(self.keeper))
         object.__setattr__(self, "world", world_changes(self.world))
+        # Checked and typed, as a run records it: an unknown name is refused here.
+        ranges = profiles.from_ranges(self.randomise).ranges
+        object.__setattr__(self, "randomise", {n: [lo, hi] for n, lo, hi in ranges})
 
     def check(self) -> None:  # noqa: D102
         super().check()
@@ -81,6 +96,7 @@ class CoordinationSettings(LoopSettings):
             )
 
         check_perception(self.perception)
+        check_profile(self.perception, profiles.from_ranges(self.randomise))
 
 
 def composite_env(
@@ -222,6 +238,7 @@ class CoordinationLearner(Learner):
             settings.keeper,
             coordinator.modules.states,
             settings.world,
+            profiles.from_ranges(settings.randomise),
         )
         h = settings.hidden
         self.q = QTable.from_values(coordinator.table(), history=h.history if h.enabled else 0)

@@ -136,8 +136,15 @@ PROFILES: dict[str, dict[str, tuple[float, float]]] = {
 }
 """The named profiles: perturbation -> (low, high), drawn uniformly per episode."""
 
-WORLD_ONLY = tuple(n for n, p in PERTURBATIONS.items() if p.stage == "world")
-"""Perturbations of the physics alone, which need no image (the projected path can take)."""
+PROJECTABLE = (
+    *(n for n, p in PERTURBATIONS.items() if p.stage == "world"),
+    "tilt",
+    "fov",
+    "latency",
+)
+"""Perturbations the projected path can take, for it needs no image to apply them: the
+physics, the camera's pose and field of view (the model's, which it reads), and latency
+(its percepts delayed)."""
 
 
 @dataclass(frozen=True)
@@ -162,8 +169,8 @@ class Profile:
         return tuple(r[0] for r in self.ranges)
 
     def needs_camera(self) -> bool:
-        """Whether it perturbs anything but the physics (and so needs a rendered image)."""
-        return any(n not in WORLD_ONLY for n in self.names())
+        """Whether it perturbs anything the projected path cannot (:data:`PROJECTABLE`)."""
+        return any(n not in PROJECTABLE for n in self.names())
 
     def only(self, name: str) -> Profile:
         """The profile with ``name`` alone (to see what one perturbation does)."""
@@ -296,3 +303,17 @@ def describe() -> list[str]:
                 spans.append(f"{prof} {_fmt(ranges[name][0])}:{_fmt(ranges[name][1])}")
         lines.append(f"{name} ({p.unit}, {p.stage}): {p.doc}; {', '.join(spans) or 'off'}")
     return lines
+
+
+def from_ranges(ranges: dict | None) -> Profile:
+    """The profile over ``clean`` of ``ranges`` (perturbation -> ``[low, high]``, as a
+    settings table holds them: domain randomisation's).
+
+    Raises:
+        UsageError: An unknown perturbation or a bad range, in one line.
+    """
+    parts = ["clean"]
+    for name, span in (ranges or {}).items():
+        lo, hi = (span, span) if isinstance(span, int | float) else span
+        parts.append(f"{name}={_fmt(float(lo))}:{_fmt(float(hi))}")
+    return profile(",".join(parts))

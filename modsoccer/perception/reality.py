@@ -29,6 +29,7 @@ import cv2
 import mujoco
 import numpy as np
 
+from modsoccer.perception.percept import Percept
 from modsoccer.perception.profiles import Draw, Profile, profile, sample
 from modsoccer.tasks.camera import shade
 
@@ -246,3 +247,26 @@ def attach(env, prof: Profile | str | None) -> RealityGap | None:
     if prof.clean:
         return None
     return RealityGap(env, prof)
+
+
+def delayed(gap: RealityGap, projector, env):
+    """The projected path's ``perceive`` under ``gap``: the camera's field of view followed
+    at each episode's start, and percepts delayed by the episode's latency, as the camera's
+    frames are.
+    """
+    percepts: deque = deque()
+
+    def perceive(timestep) -> Percept:
+        if timestep.first():
+            projector.follow_camera(env.physics)
+            percepts.clear()
+        percept = projector.percept(env.physics)
+        latency = gap.draw.get("latency", 0)
+        if latency <= 0:
+            return percept
+        if not percepts:
+            percepts.extend([percept] * latency)
+        percepts.append(percept)
+        return percepts.popleft()
+
+    return perceive

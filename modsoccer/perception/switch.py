@@ -141,7 +141,8 @@ def open_env(
         world: Changes to the task's :class:`~modsoccer.tasks.TaskSettings` (a run's
             ``world`` setting, :func:`world_settings`); ``None`` or empty: the defaults.
         profile: A reality-gap profile (:mod:`modsoccer.perception.profiles`): ``None`` or
-            ``clean`` for today's world; one that perturbs the image needs ``camera``.
+            ``clean`` for today's world; one that perturbs the image needs ``camera``
+            (the projected path takes the world's, the camera pose's and latency).
         vision: The camera path's colour extraction (:mod:`modsoccer.perception.adaptive`):
             ``fixed`` thresholds, or ``adaptive`` ones set from each frame.
         **options: :class:`modsoccer.tasks.TaskSettings` fields.
@@ -160,17 +161,11 @@ def open_env(
     if world:
         options = {"settings": world_settings(world, settings_from_options(**options))}
     env = modsoccer.load(task, seed=seed, **options)
-    reality.attach(env, prof)
+    gap = reality.attach(env, prof)
     if perception == "camera":
         return env, lambda timestep: extract(timestep.observation["camera"])
 
     projector = Projector(env, lines=lines)
-    if "fov" in prof.names():
-
-        def perceive(timestep: dm_env.TimeStep) -> Percept:
-            if timestep.first():
-                projector.follow_camera(env.physics)
-            return projector.percept(env.physics)
-
-        return env, perceive
-    return env, lambda timestep: projector.percept(env.physics)
+    if gap is None:
+        return env, lambda timestep: projector.percept(env.physics)
+    return env, reality.delayed(gap, projector, env)
