@@ -5,13 +5,15 @@ remedies and measures behave as documented.
 
 from __future__ import annotations
 
+import json
+
 import cv2
 import numpy as np
 import pytest
 
 import modsoccer
 from modsoccer.cli import main
-from modsoccer.coordination.learner import CoordinationSettings
+from modsoccer.coordination.learner import CoordinationSettings, Evaluator
 from modsoccer.errors import UsageError
 from modsoccer.experiments.presets import ReproduceSettings
 from modsoccer.experiments.reality_gap import paired_ratio
@@ -265,3 +267,50 @@ def test_the_projected_path_delays_its_percepts_as_the_camera_its_frames():
     clean, late = percepts["clean"], percepts["clean,latency=2:2"]
     assert late[:3] == [clean[0]] * 3
     assert late[2:] == clean[:-2]
+
+
+# ----------------------------------------------------------------------------- the table
+def _result(vision: str, worlds: dict) -> dict:
+    runs = {
+        w: {"modular": [{"episodes": len(s), "per_episode": per} for s, per in runs]}
+        for w, runs in worlds.items()
+    }
+    return {"episodes": 4, "vision": vision, "worlds": list(worlds), "runs": runs}
+
+
+def _per(scored, collisions):
+    return (scored, {"scored": scored, "primitives": [100] * len(scored), "collisions": collisions})
+
+
+def test_the_table_pairs_each_world_with_the_clean_camera(tmp_path):
+    fixed = tmp_path / "fixed.json"
+    fixed.write_text(
+        json.dumps(
+            _result(
+                "fixed",
+                {"clean": [_per([1, 1, 0, 1], [1, 1, 1, 1])], "lab": [_per([1, 0], [2, 2])]},
+            )
+        )
+    )
+    adaptive_file = tmp_path / "adaptive.json"
+    adaptive_file.write_text(json.dumps(_result("adaptive", {"lab": [_per([1, 1], [1, 1])]})))
+    assert main(["gap", "table", "--result", str(fixed), "--result", str(adaptive_file),
+                 "--out", str(tmp_path / "drops.json")]) == 0  # fmt: skip
+    rows = {r["world"]: r for r in json.loads((tmp_path / "drops.json").read_text())["rows"]}
+    assert set(rows) == {"clean", "lab", "lab / adaptive"}
+    # lab's two episodes against the clean run's first two (both scored): half the success,
+    # and half the steps to collision (2 collisions an episode against 1).
+    assert rows["lab"]["success_pct_share"] == pytest.approx(0.5)
+    assert rows["lab"]["steps_to_collision_share"] == pytest.approx(0.5)
+    assert rows["lab / adaptive"]["success_pct_share"] == pytest.approx(1.0)
+    assert main(["gap", "table", "--result", str(tmp_path / "missing.json")]) == 2
+
+
+def test_an_evaluator_under_a_profile_looks_through_the_camera():
+    class Modules:
+        states = None
+
+    s = CoordinationSettings()
+    assert Evaluator.of(s, Modules()).perception == "projected"
+    assert Evaluator.of(s, Modules(), "lab").perception == "camera"
+    assert Evaluator.of(s, Modules(), None, "adaptive").perception == "camera"

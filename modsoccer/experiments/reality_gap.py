@@ -194,28 +194,75 @@ def evaluate_methods(
     return {"episodes": episodes, "vision": vision, "worlds": worlds, "runs": runs}
 
 
-def drops(result: dict, baseline: str = "clean") -> list[dict]:
-    """Each method's figures under each profile, and their share of ``baseline``'s (the
-    camera in the clean world) with paired bootstrap intervals: one row per (world, method).
+def drops(runs: dict, baseline: str = "clean") -> list[dict]:
+    """Each method's figures under each label of ``runs`` (label -> method -> per-run
+    metrics), and their share of ``baseline``'s (the camera in the clean world) with paired
+    bootstrap intervals over the episodes both have (the first ones: a profile's episodes
+    are the clean ones perturbed): one row per (label, method).
     """
-    runs = result["runs"]
     rows = []
-    for world, methods in runs.items():
+    for label, methods in runs.items():
         for method, metrics in methods.items():
-            row = {"world": world, "method": method, "runs": len(metrics)}
+            row = {"world": label, "method": method, "runs": len(metrics)}
             eps = [Episodes.of(m) for m in metrics]
+            row["episodes"] = int(sum(len(e.scored) for e in eps))
+            base = runs.get(baseline, {}).get(method)
+            if base is not None:
+                base = [
+                    _first(Episodes.of(m), len(e.scored)) for m, e in zip(base, eps, strict=True)
+                ]
             for stat in ("success_pct", "steps_to_collision"):
                 fn = STATISTICS[stat]
                 row[stat] = float(
                     np.nanmean([fn(e, np.arange(len(e.scored))[None])[0] for e in eps])
                 )
-                if baseline in runs and method in runs[baseline]:
-                    base = [Episodes.of(m) for m in runs[baseline][method]]
+                if base is not None:
                     ratio, lo, hi = paired_ratio(base, eps, stat)
                     row[f"{stat}_share"] = ratio
-                    row[f"{stat}_share_ci"] = (lo, hi)
+                    row[f"{stat}_share_ci"] = [lo, hi]
             rows.append(row)
     return rows
+
+
+def _first(run: Episodes, n: int) -> Episodes:
+    """A run's first ``n`` episodes."""
+    cut = (None if a is None else a[:n] for a in (run.primitives, run.collisions))
+    return Episodes(run.scored[:n], *cut)
+
+
+def merge(sources: list[str | Path]) -> dict:
+    """Results to compare, label -> method -> per-run metrics: each source a ``gap methods``
+    result (its worlds, labelled ``WORLD`` or ``WORLD / VISION``) or a ``modsoccer
+    reproduce`` folder (its held-out evaluations, labelled by its evaluation world, vision,
+    and ``randomised`` where a method learned with domain randomisation; a clean world's by
+    the perception it was evaluated with, as the coordinator learned).
+    """
+    runs: dict = {}
+    for source in sources:
+        path = Path(source)
+        if path.is_dir():
+            for folder in method_folders(path):
+                result = read_result(folder / EVALUATION)
+                label = result.get("world_profile", "clean")
+                if label == "clean" and "vision" not in result:  # evaluated as it learned
+                    label += f" / {result.get('settings', {}).get('perception', 'projected')}"
+                if result.get("vision", "fixed") != "fixed":
+                    label += f" / {result['vision']}"
+                if result.get("settings", {}).get("randomise"):
+                    label += " / randomised"
+                runs.setdefault(label, {}).setdefault(folder.name, []).append(result)
+            continue
+        try:
+            result = json.loads(path.read_text())
+        except (OSError, ValueError):
+            raise UsageError(
+                f"{path}: not a gap methods result (JSON) or a reproduce folder"
+            ) from None
+        for world, methods in result["runs"].items():
+            label = world if result["vision"] == "fixed" else f"{world} / {result['vision']}"
+            for method, metrics in methods.items():
+                runs.setdefault(label, {}).setdefault(method, []).extend(metrics)
+    return runs
 
 
 # ------------------------------------------------------------------------------- command
@@ -226,7 +273,11 @@ def add_parser(subparsers) -> None:
         help="the reality gap: vision's agreement and the methods' drop under a world profile",
         description=__doc__.splitlines()[0],
     )
-    p.add_argument("what", choices=("agreement", "methods", "profiles"), help="what to measure")
+    p.add_argument(
+        "what",
+        choices=("agreement", "methods", "table", "profiles"),
+        help="agreement or methods: measure; table: the drops of --result files; profiles: list",
+    )
     p.add_argument(
         "--world",
         action="append",
@@ -242,6 +293,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--steps", type=int, default=80, help="agreement: steps an episode")
     p.add_argument(
         "--each", action="store_true", help="agreement: also each perturbation of the profile alone"
+    )
+    p.add_argument(
+        "--result",
+        action="append",
+        default=None,
+        help="table: a gap methods result (JSON) or a reproduce folder; repeat",
     )
     p.add_argument("--out", default=None, help="write the result as JSON here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -259,6 +316,13 @@ def run(args) -> int:
         return 0
     if args.what == "agreement":
         result = _agreement_command(args, worlds)
+    elif args.what == "table":
+        if not args.result:
+            raise UsageError("gap table needs --result FILE (repeat for several)")
+        result = {"rows": drops(merge(args.result))}
+        if not args.json:
+            for row in result["rows"]:
+                print(_row_line(row))
     else:
         if not args.experiment:
             raise UsageError("gap methods needs --experiment DIR (a modsoccer reproduce folder)")
@@ -271,7 +335,7 @@ def run(args) -> int:
             methods,
             progress=None if args.json else _progress,
         )
-        result["rows"] = drops(result)
+        result["rows"] = drops(result["runs"])
         if not args.json:
             for row in result["rows"]:
                 print(_row_line(row))
