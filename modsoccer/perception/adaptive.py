@@ -37,7 +37,9 @@ _CARPET = ColourRange((40, 85), (80, 255), (30, 255))  # the carpet, under any p
 
 ADAPTIVE = VisionSettings(
     ball=ColourRange((168, 12), (90, 255), (60, 255)),
-    goal=ColourRange((98, 130), (90, 255), (60, 255)),
+    # The goal keeps higher floors: with 90 and 60, harsh's sensor noise alone tinted enough
+    # of the grey walls blue to cost the goal 14 points of agreement.
+    goal=ColourRange((98, 130), (120, 255), (100, 255)),
     keeper=ColourRange((18, 42), (90, 255), (60, 255)),
     lines=ColourRange((0, 179), (0, 110), (205, 255)),
 )
