@@ -10,11 +10,13 @@ import json
 import cv2
 import numpy as np
 import pytest
+from dm_control.rl.control import PhysicsError
 
 import modsoccer
 from modsoccer.cli import main
 from modsoccer.coordination.learner import CoordinationSettings, Evaluator
 from modsoccer.errors import UsageError
+from modsoccer.experiments import reality_gap
 from modsoccer.experiments.presets import ReproduceSettings
 from modsoccer.experiments.reality_gap import paired_ratio
 from modsoccer.experiments.statistics import Episodes
@@ -314,3 +316,21 @@ def test_an_evaluator_under_a_profile_looks_through_the_camera():
     assert Evaluator.of(s, Modules()).perception == "projected"
     assert Evaluator.of(s, Modules(), "lab").perception == "camera"
     assert Evaluator.of(s, Modules(), None, "adaptive").perception == "camera"
+
+
+def test_a_diverging_evaluation_is_reported_and_the_others_go_on(tmp_path, monkeypatch):
+    for seed in (0, 1):
+        folder = tmp_path / f"seed{seed}" / "modular"
+        folder.mkdir(parents=True)
+        (folder / "evaluation.json").write_text("{}")
+
+    def evaluate(folder, world, episodes, vision):
+        if folder.parent.name == "seed0":
+            raise PhysicsError("Physics state is invalid. Warning(s) raised: mjWARN_BADQVEL")
+        return {"episodes": episodes, "success_pct": 50.0}
+
+    monkeypatch.setattr(reality_gap, "evaluate_folder", evaluate)
+    result = reality_gap.evaluate_methods(tmp_path, ["lab"], 2)
+    assert len(result["runs"]["lab"]["modular"]) == 1
+    (failed,) = result["failed"]
+    assert failed["folder"].endswith("seed0/modular") and "BADQVEL" in failed["error"]

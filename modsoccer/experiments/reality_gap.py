@@ -23,6 +23,7 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
+from dm_control.rl.control import PhysicsError
 
 import modsoccer
 from modsoccer import states
@@ -143,8 +144,10 @@ def paired_ratio(
     clean: list[Episodes], other: list[Episodes], statistic: str, confidence: float = 0.95
 ) -> tuple[float, float, float]:
     """``other``'s figure over ``clean``'s (means over runs), and its interval by a paired
-    bootstrap: the runs, then within each run the same episodes for both (the profile's
-    episodes are the clean ones' with the same seeds, perturbed).
+    bootstrap over episodes: within each run the same resampled episodes for both (the
+    profile's episodes are the clean ones, perturbed). The runs stay as they are: the
+    question is what these trained tables lose, and with two runs a bootstrap over runs
+    says little but that there are two.
     """
     fn = STATISTICS[statistic]
 
@@ -152,11 +155,9 @@ def paired_ratio(
         return float(np.nanmean([fn(r, np.arange(len(r.scored))[None])[0] for r in runs]))
 
     rng = np.random.default_rng(SEED)
-    picks = rng.integers(len(clean), size=(RESAMPLES, len(clean)))
     idx = [rng.integers(len(r.scored), size=(RESAMPLES, len(r.scored))) for r in clean]
-    cols = np.arange(RESAMPLES)[:, None]
-    c = np.stack([fn(r, i) for r, i in zip(clean, idx, strict=True)])[picks, cols]
-    o = np.stack([fn(r, i) for r, i in zip(other, idx, strict=True)])[picks, cols]
+    c = np.stack([fn(r, i) for r, i in zip(clean, idx, strict=True)], axis=1)
+    o = np.stack([fn(r, i) for r, i in zip(other, idx, strict=True)], axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratios = np.nanmean(o, axis=1) / np.nanmean(c, axis=1)
     tail = 100.0 * (1.0 - confidence) / 2.0
@@ -185,20 +186,28 @@ def evaluate_methods(
     worlds = [profiles.canonical(w) for w in worlds]
     folders = method_folders(experiment, methods)
     runs: dict = {w: {} for w in worlds}
+    failed = []
     for world in worlds:
         for folder in folders:
-            metrics = evaluate_folder(folder, world, episodes, vision)
+            try:
+                metrics = evaluate_folder(folder, world, episodes, vision)
+            except PhysicsError as error:
+                # A world draw the simulation cannot hold (docs/decisions.md): reported, and
+                # the other coordinators still measured.
+                failed.append({"world": world, "folder": str(folder), "error": str(error)})
+                continue
             runs[world].setdefault(folder.name, []).append(metrics)
             if progress is not None:
                 progress(world, folder, metrics)
-    return {"episodes": episodes, "vision": vision, "worlds": worlds, "runs": runs}
+    out = {"episodes": episodes, "vision": vision, "worlds": worlds, "runs": runs}
+    return out | ({"failed": failed} if failed else {})
 
 
 def drops(runs: dict, baseline: str = "clean") -> list[dict]:
     """Each method's figures under each label of ``runs`` (label -> method -> per-run
-    metrics), and their share of ``baseline``'s (the camera in the clean world) with paired
-    bootstrap intervals over the episodes both have (the first ones: a profile's episodes
-    are the clean ones perturbed): one row per (label, method).
+    metrics, in seed order), and their share of ``baseline``'s (the camera in the clean world)
+    with paired bootstrap intervals over the runs and episodes both have (the first ones: a
+    profile's episodes are the clean ones perturbed): one row per (label, method).
     """
     rows = []
     for label, methods in runs.items():
@@ -208,16 +217,19 @@ def drops(runs: dict, baseline: str = "clean") -> list[dict]:
             row["episodes"] = int(sum(len(e.scored) for e in eps))
             base = runs.get(baseline, {}).get(method)
             if base is not None:
-                base = [
-                    _first(Episodes.of(m), len(e.scored)) for m, e in zip(base, eps, strict=True)
-                ]
+                # Runs are in seed order in every source: a label with fewer runs (seed 0
+                # alone) is paired with the baseline's first ones.
+                pairs = list(zip(base, eps, strict=False))
+                n = [min(len(Episodes.of(m).scored), len(e.scored)) for m, e in pairs]
+                base = [_first(Episodes.of(m), k) for (m, _), k in zip(pairs, n, strict=True)]
+                paired = [_first(e, k) for (_, e), k in zip(pairs, n, strict=True)]
             for stat in ("success_pct", "steps_to_collision"):
                 fn = STATISTICS[stat]
                 row[stat] = float(
                     np.nanmean([fn(e, np.arange(len(e.scored))[None])[0] for e in eps])
                 )
                 if base is not None:
-                    ratio, lo, hi = paired_ratio(base, eps, stat)
+                    ratio, lo, hi = paired_ratio(base, paired, stat)
                     row[f"{stat}_share"] = ratio
                     row[f"{stat}_share_ci"] = [lo, hi]
             rows.append(row)
@@ -339,6 +351,8 @@ def run(args) -> int:
         if not args.json:
             for row in result["rows"]:
                 print(_row_line(row))
+            for fail in result.get("failed", []):
+                print(f"failed: {fail['world']} {fail['folder']}: {fail['error']}")
     if args.out:
         write_json(Path(args.out), result)
     if args.json:
