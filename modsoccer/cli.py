@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "modsoccer.experiments.calibrate",
     "modsoccer.experiments.sensitivity",
     "modsoccer.experiments.bench",
+    "modsoccer.experiments.reality_gap",
     "modsoccer.outputs.recording",
     "modsoccer.outputs.videos",
 )

@@ -21,7 +21,14 @@ from modsoccer.errors import UsageError
 from modsoccer.hidden.refine import HiddenStates, HiddenStateSettings, table_policy
 from modsoccer.learning.loop import Learner, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
-from modsoccer.perception.switch import check_perception, keeper_changes, open_env, world_changes
+from modsoccer.perception import profiles
+from modsoccer.perception.switch import (
+    check_perception,
+    check_profile,
+    keeper_changes,
+    open_env,
+    world_changes,
+)
 from modsoccer.states import reads_lines, shoot_avoid_space
 from modsoccer.world.actions import ACTIONS
 
@@ -48,6 +55,11 @@ class CoordinationSettings(LoopSettings):
             modules should have learned against the same keeper.
         world: Changes to ``shoot_avoid``'s :class:`~modsoccer.tasks.TaskSettings` (dotted
             names, :func:`~modsoccer.perception.switch.world_settings`); empty: its own.
+        randomise: Domain randomisation of the learning episodes (issue 24): perturbation ->
+            ``[low, high]`` (:mod:`modsoccer.perception.profiles`), drawn per episode; with
+            ``projected`` perception only those it can take (the world's, the camera's pose
+            and field of view, latency). The curve's and the held-out evaluations are not
+            randomised. Empty: none.
     """
 
     steps: int = 300_000
@@ -67,10 +79,14 @@ class CoordinationSettings(LoopSettings):
     hidden: HiddenStateSettings = field(default_factory=HiddenStateSettings)
     keeper: dict[str, Any] = field(default_factory=dict)
     world: dict[str, Any] = field(default_factory=dict)
+    randomise: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keeper", keeper_changes(self.keeper))
         object.__setattr__(self, "world", world_changes(self.world))
+        # Checked and typed, as a run records it: an unknown name is refused here.
+        ranges = profiles.from_ranges(self.randomise).ranges
+        object.__setattr__(self, "randomise", {n: [lo, hi] for n, lo, hi in ranges})
 
     def check(self) -> None:  # noqa: D102
         super().check()
@@ -80,6 +96,7 @@ class CoordinationSettings(LoopSettings):
             )
 
         check_perception(self.perception)
+        check_profile(self.perception, profiles.from_ranges(self.randomise))
 
 
 def composite_env(
@@ -90,9 +107,12 @@ def composite_env(
     keeper: dict | None = None,
     states: dict | None = None,
     world: dict | None = None,
+    profile: str | None = None,
+    vision: str = "fixed",
 ):
     """``shoot_avoid`` seen through the composite state space (of the default state settings
-    with ``states``' changes: the shooter run's), one macro-action a step.
+    with ``states``' changes: the shooter run's), one macro-action a step, in the reality-gap
+    ``profile`` (:func:`~modsoccer.perception.switch.open_env`) seen by ``vision``.
     """
     space = shoot_avoid_space(state_settings(states))
     env, perceive = open_env(
@@ -103,6 +123,8 @@ def composite_env(
         time_limit=episode_seconds,
         lines=reads_lines(space),
         world=world,
+        profile=profile,
+        vision=vision,
     )
     return MacroEnv(env, perceive, space, macro)
 
@@ -120,23 +142,37 @@ class Evaluator:
         keeper: dict | None = None,
         states: dict | None = None,
         world: dict | None = None,
+        profile: str | None = None,
+        vision: str = "fixed",
     ) -> None:
         self.perception, self.episode_seconds, self.macro = perception, episode_seconds, macro
         self.keeper, self.states, self.world = keeper, states, world
+        self.profile, self.vision = profile, vision
         self._env = None
 
     @classmethod
-    def of(cls, settings: CoordinationSettings, modules: ModuleTables) -> Evaluator:
+    def of(
+        cls,
+        settings: CoordinationSettings,
+        modules: ModuleTables,
+        profile: str | None = None,
+        vision: str = "fixed",
+    ) -> Evaluator:
         """The evaluator of ``settings``' perception, episodes, macro-actions and keeper, in
-        the composite space of ``modules``.
+        the composite space of ``modules``; in a reality-gap ``profile`` other than clean, or
+        with another ``vision``, through the camera whatever ``settings`` say (the projected
+        path has no image to perturb).
         """
+        clean = profiles.profile(profile).clean and vision == "fixed"
         return cls(
-            settings.perception,
+            settings.perception if clean else "camera",
             settings.episode_seconds,
             settings.macro,
             settings.keeper,
             modules.states,
             settings.world,
+            profile,
+            vision,
         )
 
     def __call__(
@@ -161,6 +197,8 @@ class Evaluator:
                 self.keeper,
                 self.states,
                 self.world,
+                self.profile,
+                self.vision,
             )
         self._env.env.random_state.seed(seed)
         if isinstance(table, np.ndarray):
@@ -200,6 +238,7 @@ class CoordinationLearner(Learner):
             settings.keeper,
             coordinator.modules.states,
             settings.world,
+            profiles.from_ranges(settings.randomise),
         )
         h = settings.hidden
         self.q = QTable.from_values(coordinator.table(), history=h.history if h.enabled else 0)
