@@ -136,6 +136,11 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
 
 
 def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whole, tmp_path):
+    """Killed three times and resumed, the experiment ends with the uninterrupted one's
+    outputs, and its ``table1.csv`` and ``table2.csv`` byte for byte: the same experiment run
+    twice on one machine gives the same tables (wall seconds are kept out of the CSV tables;
+    the report shows them). One second run serves both claims, so the suite pays for it once.
+    """
     killed = tmp_path / "killed"
 
     def learning(methods) -> bool:
@@ -153,18 +158,8 @@ def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whol
     assert_same_outputs(
         whole[0] / "whole", killed, skip=("*.png", "*.md", "settings.json", "summary.json")
     )
-
-
-def test_the_same_experiment_twice_writes_byte_identical_tables(whole, tmp_path):
-    """Same seeds, same tables, byte for byte, on one machine: wall seconds are kept out of
-    the CSV tables (the report shows them).
-    """
-    again = modsoccer(reproduce(tmp_path, "again"))
-    assert again.returncode == 0, again.stderr[-2000:]
     for table in ("table1.csv", "table2.csv"):
-        assert (tmp_path / "again" / table).read_bytes() == (
-            whole[0] / "whole" / table
-        ).read_bytes(), table
+        assert (killed / table).read_bytes() == (whole[0] / "whole" / table).read_bytes(), table
 
 
 def test_a_preset_with_a_keeper_of_its_own_does_not_take_the_shipped_modules(tmp_path):
