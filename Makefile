@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: setup lock run test bench lint clean
+.PHONY: setup lock baselines lock-baselines run test bench lint clean
 
 LOCK := requirements.lock
 
@@ -24,6 +24,32 @@ $(STAMP): pyproject.toml $(LOCK)
 	@touch $(STAMP)
 
 setup: $(STAMP)
+
+# The deep RL baselines (issue 23, modsoccer[baselines]: Stable-Baselines3, torch's CPU build,
+# rliable), on top of setup: about 40 s and 0.9 GB here, kept out of setup by the issue's rule
+# (over ~2 min or 1.5 GB on a slow mirror: torch alone is a 183 MB wheel, 0.6 GB installed).
+# Their lock is the main one's superset (the same pins, pandas below 3: pyproject.toml says
+# why); torch's CPU wheel comes from pip's find-links or PyTorch's CPU index.
+BASELINES_LOCK := requirements-baselines.lock
+BASELINES_STAMP := $(VENV)/.baselines
+TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
+TORCH_WHEELS ?= /opt/wheels
+$(BASELINES_STAMP): $(STAMP) $(BASELINES_LOCK)
+	$(BIN)/pip install -q --require-hashes --extra-index-url $(TORCH_INDEX) -r $(BASELINES_LOCK)
+	@touch $(BASELINES_STAMP)
+
+baselines: $(BASELINES_STAMP)
+
+# The baselines' lock, from the main lock's pins (uv keeps what the output file pins; no
+# --upgrade), with the baselines extra and torch's CPU build.
+lock-baselines:
+	$(PY) -m venv .lockenv
+	.lockenv/bin/pip install -q uv
+	cp $(LOCK) $(BASELINES_LOCK)
+	echo "torch==2.13.0+cpu" > .lockenv/torch-cpu.txt
+	.lockenv/bin/uv pip compile pyproject.toml --extra dev --extra gym --extra ray \
+		--extra baselines -c .lockenv/torch-cpu.txt --find-links $(TORCH_WHEELS) \
+		--no-emit-find-links --universal --python-version 3.11 --generate-hashes --quiet -o $(BASELINES_LOCK)
 
 # Refresh the lock to the newest releases that pyproject.toml's ranges admit (uv's resolver, in a
 # tool environment of its own). To add a package without moving the others, run the same

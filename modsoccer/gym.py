@@ -408,6 +408,13 @@ class SoccerMacroEnv(SoccerEnv):
             raise UsageError("macro_settings must be a modsoccer.control.macro.MacroSettings")
         self._macro = MacroEnv(self._env, self._perceive, self._space, macro_settings)
 
+    @property
+    def macro(self) -> MacroEnv:
+        """The macro-environment stepped (its last ``timestep``, ``state`` and ``perceive``:
+        what an observation other than the image or the state is read from).
+        """
+        return self._macro
+
     def step(self, action) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """Repeat primitive ``action`` as one macro-action (see the class docstring)."""
         action = self._check_step(action)

@@ -27,7 +27,7 @@ STAGES: tuple[tuple[str, ...], ...] = (
     ("coordination",),
     ("outputs",),
     ("experiments",),
-    ("vision", "gym", "cli", "data"),
+    ("vision", "gym", "cli", "data", "baselines"),
 )
 STAGE = {part: i for i, parts in enumerate(STAGES) for part in parts}
 

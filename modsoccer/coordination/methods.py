@@ -54,3 +54,32 @@ def select_methods(spec: str | list | tuple) -> tuple[str, ...]:
             f"unknown methods {unknown}: choose paper, all, or names from {', '.join(ALL_METHODS)}"
         )
     return tuple(m for m in ALL_METHODS if m in names)
+
+
+BASELINE_ALGORITHMS = ("dqn", "ppo")
+"""The deep RL baselines' algorithms (Stable-Baselines3, issue 23)."""
+
+BASELINE_OBSERVATIONS = ("state", "features", "pixels")
+"""What a baseline sees: the factored state (one-hot), the percept's features, the camera."""
+
+BASELINES = tuple(f"{a}_{o}" for o in BASELINE_OBSERVATIONS for a in BASELINE_ALGORITHMS)
+"""The baselines as further methods of Table 1: ``<algorithm>_<observation>``."""
+
+
+def select_baselines(spec: str | list | tuple) -> tuple[str, ...]:
+    """The baselines a ``--baselines`` value names: ``all``, or names separated by commas (or
+    a list), in :data:`BASELINES`' order; ``none`` or empty: none.
+
+    Raises:
+        UsageError: An unknown name.
+    """
+    if isinstance(spec, str):
+        if spec == "all":
+            return BASELINES
+        spec = [] if spec == "none" else [n.strip() for n in spec.split(",") if n.strip()]
+    unknown = [name for name in spec if name not in BASELINES]
+    if unknown:
+        raise UsageError(
+            f"unknown baselines {unknown}: choose all, none, or names from {', '.join(BASELINES)}"
+        )
+    return tuple(b for b in BASELINES if b in spec)

@@ -11,7 +11,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from modsoccer.coordination.methods import select_methods
+from modsoccer.coordination.methods import select_baselines, select_methods
 from modsoccer.errors import UsageError
 from modsoccer.perception.switch import keeper_changes, world_changes
 
@@ -70,6 +70,14 @@ class ReproduceSettings:
         methods: The coordination methods run: ``paper`` (the paper's six, the default),
             ``all`` (those and the later methods, issue 22), or a list of names (or one string
             of names separated by commas); stored as the tuple of names, in Table 1's order.
+        baselines: The deep RL baselines run as further methods (issue 23, the optional
+            extra ``modsoccer[baselines]``): none by default; ``all``, or names of
+            :data:`~modsoccer.coordination.methods.BASELINES` (``dqn_state``, ...), as
+            ``modsoccer reproduce --baselines`` chooses them.
+        baseline_methods: The baselines ``--baselines`` without names runs.
+        baseline: :class:`~modsoccer.baselines.settings.BaselineSettings` overrides of every
+            baseline, and ``budget``: ``"parity"`` (what the modular pipeline spent in all:
+            the modules' training and the coordination's) or primitives.
         learner_table: The learners' table that is evaluated: ``last`` (what learning ended
             with) or ``best`` (the best curve point's). ``last``: a best curve point is picked
             on 40 noisy episodes, and was often the table learning started from (quick preset,
@@ -91,9 +99,14 @@ class ReproduceSettings:
     keeper: dict[str, Any] = field(default_factory=dict)
     world: dict[str, Any] = field(default_factory=dict)
     methods: tuple[str, ...] | str = "paper"
+    baselines: tuple[str, ...] | str = ()
+    baseline_methods: tuple[str, ...] | str = "dqn_state,ppo_state,dqn_features,ppo_features"
+    baseline: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "methods", select_methods(self.methods))
+        object.__setattr__(self, "baselines", select_baselines(self.baselines))
+        object.__setattr__(self, "baseline_methods", select_baselines(self.baseline_methods))
         object.__setattr__(self, "keeper", keeper_changes(self.keeper))
         object.__setattr__(self, "world", world_changes(self.world))
         if self.modules not in MODULE_SOURCES:

@@ -25,11 +25,12 @@ from modsoccer.coordination.methods import (
     ALL_FIXED,
     ALL_LEARNERS,
     ALL_METHODS,
+    BASELINES,
     LATER,
     LEARNERS,
     METHODS,
 )
-from modsoccer.experiments import figures
+from modsoccer.experiments import aggregates, baseline_report, figures
 from modsoccer.experiments.job import Outcome
 from modsoccer.experiments.orderings import (
     METRICS,
@@ -76,7 +77,7 @@ def method_results(
     names = {name.split("/", 1)[1] for name in outcomes if name.count("/") == 1}
     hidden = tuple(m for m in (f"{m}_hidden" for m in LEARNERS) if m in names)
     fixed_methods = tuple(m for m in ALL_FIXED if m in methods)
-    learners = tuple(m for m in ALL_LEARNERS if m in methods)
+    learners = tuple(m for m in (*ALL_LEARNERS, *BASELINES) if m in methods)
     results: dict[str, list[dict | None]] = {m: [] for m in (*fixed_methods, *learners, *hidden)}
     for seed in range(seeds):
         fixed = outcomes.get(f"seed{seed}/fixed")
@@ -136,11 +137,11 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     """Write ``table1.csv``, ``table2.csv``, ``report.md`` and the figures; return a summary."""
     failed = sorted(name for name, o in outcomes.items() if not o.ok)
     seeds = range(settings.seeds)
-    methods = tuple(getattr(settings, "methods", METHODS))
+    methods = (*getattr(settings, "methods", METHODS), *getattr(settings, "baselines", ()))
     evals = method_results(outcomes, settings.seeds, methods)  # per method, per seed
 
     table1 = []
-    for method in (m for m in ALL_METHODS if m in methods):
+    for method in (m for m in (*ALL_METHODS, *BASELINES) if m in methods):
         row = {"method": method, "runs": sum(e is not None for e in evals[method])}
         episodes = [Episodes.of(e) for e in evals[method] if e]
         papers = PAPER_TABLE1.get(method, (None,) * len(METRICS))
@@ -218,7 +219,15 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     if hidden["table3"]:
         write_csv(out / "table3.csv", hidden["table3"])
     figures = _figures(settings, out)
-    text = _markdown(settings, table1, table2, differences, seconds, workers, failed, figures)
+    made, aggregate_rows = aggregates.write(evals, out)
+    figures += made
+    found = baseline_report.curves(out, settings.seeds, evals)
+    if any(m in BASELINES for m in found) and baseline_report.efficiency_figure(
+        found, out / baseline_report.EFFICIENCY_PNG
+    ):
+        figures.append(baseline_report.EFFICIENCY_PNG)
+    deep = baseline_report.markdown(table1, evals, found, aggregate_rows, _table1_rows)
+    text = _markdown(settings, table1, table2, differences, seconds, workers, failed, figures, deep)
     if hidden["comparison"]:
         text += _hidden_markdown(hidden)
 
@@ -356,7 +365,9 @@ def _figures(settings, out: Path) -> list[str]:
     return made
 
 
-def _markdown(settings, table1, table2, differences, seconds, workers, failed, figures) -> str:
+def _markdown(
+    settings, table1, table2, differences, seconds, workers, failed, figures, deep=()
+) -> str:
     lines = [
         f"# Reproduction of Uchibe, Asada and Hosoda (1996), preset `{settings.name}`",
         "",
@@ -395,6 +406,7 @@ def _markdown(settings, table1, table2, differences, seconds, workers, failed, f
         ]
         lines += _table1_rows(later_rows)
         lines += ["", *later_paragraphs(table1)]
+    lines += list(deep)
     lines += [
         "",
         "Collisions unseen: the share of collisions whose keeper was outside the car camera's "

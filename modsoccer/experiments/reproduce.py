@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import json
 import time
 from importlib import resources
@@ -38,6 +39,10 @@ from modsoccer.learning.runfolder import read_run_json
 from modsoccer.perception.switch import check_perception
 
 JOBS = "modsoccer.experiments.jobs"
+# By its path, imported in the worker only: the baselines are an optional extra, and a later
+# stage than the experiments (they train through the Gymnasium environments).
+BASELINE_JOB = "modsoccer.baselines.jobs:learn_baseline"
+BASELINE_MODULES = ("stable_baselines3", "torch", "gymnasium")
 
 
 def shipped_module(module: str, seed: int) -> Path | None:
@@ -100,6 +105,17 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
                 "which": settings.learner_table,
             }
             jobs.append(Job(f"seed{seed}/{method}", f"{JOBS}:learn_method", kwargs, tuple(after)))
+        for name in settings.baselines:
+            kwargs = {
+                **common,
+                "name": name,
+                # The modular learner's world, perception and budget: the one it competes with.
+                "coordination": settings.method_settings("modular"),
+                "baseline": settings.baseline,
+                "seed": seed,
+                "out": str(where / name),
+            }
+            jobs.append(Job(f"seed{seed}/{name}", BASELINE_JOB, kwargs, tuple(after)))
     return jobs
 
 
@@ -126,6 +142,9 @@ def reproduce(
         stored = json.loads(previous.read_text()).get("settings")
         if stored is not None:  # an experiment from before --methods ran the paper's six
             stored.setdefault("methods", list(METHODS))
+            defaults = dataclasses.asdict(ReproduceSettings())  # and before the baselines
+            for key in ("baselines", "baseline_methods", "baseline"):
+                stored.setdefault(key, json.loads(json.dumps(defaults[key])))
         if stored is not None and stored != json.loads(json.dumps(record["settings"])):
             raise UsageError(
                 f"{out} holds an experiment of other settings: use another --out, or the same "
@@ -166,6 +185,18 @@ def add_parser(subparsers) -> None:
         help="paper (the paper's six), all (and the later methods), or names separated by "
         "commas (default: the preset's, paper)",
     )
+    p.add_argument(
+        "--baselines",
+        nargs="?",
+        const="preset",
+        default=None,
+        help="also run the deep RL baselines (Stable-Baselines3 DQN and PPO, the extra "
+        "modsoccer[baselines]) as further methods: the preset's (state and features), all, "
+        "or names separated by commas (dqn_state, ppo_features, dqn_pixels, ...)",
+    )
+    p.add_argument(
+        "--device", default=None, help="the baselines' torch device: auto (default), cpu, cuda"
+    )
     p.add_argument("--out", required=True, help="the experiment's folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -190,6 +221,17 @@ def run(args: argparse.Namespace) -> int:
         changes["hidden_states"] = True
     if args.methods is not None:
         changes["methods"] = args.methods
+    if args.baselines is not None:
+        chosen = settings.baseline_methods if args.baselines == "preset" else args.baselines
+        changes["baselines"] = chosen
+        missing = [m for m in BASELINE_MODULES if importlib.util.find_spec(m) is None]
+        if missing:
+            raise UsageError(
+                f"--baselines needs {', '.join(missing)}: install the extra with make "
+                "baselines (or pip install 'modsoccer[baselines]')"
+            )
+    if args.device is not None:
+        changes["baseline"] = {**settings.baseline, "device": args.device}
     settings = dataclasses.replace(settings, **changes)
     if settings.modules != "train":
         for seed in range(settings.seeds):
