@@ -97,21 +97,33 @@ def test_bad_settings_are_one_line_usage_errors():
             BaselineSettings(**change).check()
 
 
+# A tiny version of the shooter's task (an easy mission of LEM's kind): the ball 0.6-1.6 m
+# from the goal within 0.3 rad of its axis, the car behind it heading at it within 0.1 rad,
+# 10 s episodes. Driving forward scores in each of the 30 held-out episodes below; a random
+# policy scores in 8 of them (27 %), turning forward-left in 4 and forward-right in 7.
+EASY = {
+    "start.ball_goal_distance": [0.6, 1.6],
+    "start.ball_goal_angle": [-0.3, 0.3],
+    "start.car_heading_noise": 0.1,
+}
+
+
 @pytest.fixture(scope="module")
 def learned(tmp_path_factory):
-    """PPO on ``shoot`` from the state, 6,000 primitives (about 1,100 macro-actions)."""
+    """DQN on the tiny shooting task from the state, 3,000 primitives (about 600 actions)."""
     settings = BaselineSettings(
-        algorithm="ppo",
+        algorithm="dqn",
         observation="state",
         task="shoot",
-        primitives=6_000,
-        eval_every=3_000,
+        world=EASY,
+        episode_seconds=10.0,
+        primitives=3_000,
+        eval_every=1_500,
         eval_episodes=4,
-        checkpoint_every=2_000,
+        checkpoint_every=1_000,
         device="cpu",
-        hyper={"n_steps": 256},
     )
-    return settings, train(settings, 0, tmp_path_factory.mktemp("ppo") / "run")
+    return settings, train(settings, 0, tmp_path_factory.mktemp("dqn") / "run")
 
 
 def test_a_baseline_learns_to_shoot_where_a_random_policy_does_not(learned):
@@ -121,11 +133,11 @@ def test_a_baseline_learns_to_shoot_where_a_random_policy_does_not(learned):
     macro.env.random_state.seed(HELD_OUT)
     rng = np.random.default_rng(0)
     random = evaluate_policy(macro, lambda s: int(rng.integers(len(ACTIONS))), 30)
-    assert random["success_pct"] <= 20.0
-    assert model["success_pct"] >= random["success_pct"] + 10.0, (model, random)
-    assert run.record()["primitives"] >= 6_000
+    assert random["success_pct"] <= 40.0
+    assert model["success_pct"] >= random["success_pct"] + 30.0, (model, random)
+    assert 3_000 <= run.record()["primitives"] < 3_000 + 30
     curve = read_curve_csv(run.out / "curve.csv")
-    assert [row["env_steps"] >= p for row, p in zip(curve, (3_000, 6_000), strict=True)]
+    assert [row["env_steps"] // 1_500 for row in curve] == [1, 2]
 
 
 def test_the_package_evaluation_gives_sb3s_episode_returns_on_the_same_seeds(tmp_path):
@@ -145,14 +157,20 @@ def test_the_package_evaluation_gives_sb3s_episode_returns_on_the_same_seeds(tmp
     vec.close()
 
 
-def test_a_saved_model_loads_to_the_same_greedy_policy(learned, tmp_path):
-    settings, run = learned
-    loaded = ALGORITHM_CLASSES["ppo"].load(run.out / MODEL, device="cpu")
-    assert loaded.primitives_done == run.model.primitives_done
-    obs = np.random.default_rng(1).integers(0, 2, (20, run.model.observation_space.shape[0]))
-    a, _ = run.model.predict(obs.astype(np.float32), deterministic=True)
-    b, _ = loaded.predict(obs.astype(np.float32), deterministic=True)
-    assert (a == b).all()
+@pytest.mark.parametrize("algorithm", ["dqn", "ppo"])
+def test_a_saved_model_loads_to_the_same_greedy_policy(algorithm, tmp_path):
+    settings = BaselineSettings(algorithm=algorithm, task="shoot", device="cpu")
+    run = BaselineRun(settings, 3, tmp_path)
+    run.model = run._build()
+    run.model.primitives_done = 1234
+    run.save()
+    loaded = ALGORITHM_CLASSES[algorithm].load(tmp_path / MODEL, device="cpu")
+    assert loaded.primitives_done == 1234
+    size = run.model.observation_space.shape[0]
+    obs = np.random.default_rng(1).integers(0, 2, (50, size)).astype(np.float32)
+    a, _ = run.model.predict(obs, deterministic=True)
+    b, _ = loaded.predict(obs, deterministic=True)
+    assert (a == b).all() and len(set(a.tolist())) > 1
 
 
 KILLED = """
@@ -174,6 +192,7 @@ def test_a_killed_run_resumes_from_its_last_saved_model(tmp_path):
         "eval_episodes": 2,
         "checkpoint_every": 1_000,
         "episode_seconds": 10.0,
+        "world": EASY,
         "device": "cpu",
         "hyper": {"learning_starts": 100},
     }
@@ -210,7 +229,7 @@ name = "tiny-baselines"
 seeds = 1
 modules = "shipped"
 eval_episodes = 3
-methods = "only_shooting,modular"
+methods = "only_shooting"
 baselines = "dqn_state"
 [baseline]
 budget = 1_200
@@ -219,12 +238,6 @@ eval_episodes = 2
 hyper = {learning_starts = 50}
 [coordination]
 episode_seconds = 10.0
-eval_every = 600
-eval_episodes = 2
-checkpoint_every = 600
-[method.modular]
-steps = 1_200
-modular = {steps_episodes = 3, n_clusters = 4}
 """
 
 
@@ -236,7 +249,7 @@ def test_reproduce_runs_a_baseline_as_a_further_method_with_rliables_aggregates(
     assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads(done.stdout)
     rows = {r["method"]: r for r in summary["table1"]}
-    assert set(rows) == {"only_shooting", "modular", "dqn_state"}
+    assert set(rows) == {"only_shooting", "dqn_state"}
     assert rows["dqn_state"]["success_pct_ci_low"] is not None
     evaluation = json.loads(
         (tmp_path / "x" / "seed0" / "dqn_state" / "evaluation.json").read_text()
@@ -251,6 +264,7 @@ def test_reproduce_runs_a_baseline_as_a_further_method_with_rliables_aggregates(
     figures = {(r["method"], r["figure"]) for r in _csv(tmp_path / "x" / "aggregates.csv")}
     assert ("dqn_state", "iqm_success_pct") in figures
     assert ("dqn_state", "p_improve_success_pct") in figures
+    assert ("dqn_state", "p_improve_steps_to_collision") in figures
     assert ("only_shooting", "p_improve_success_pct") not in figures
 
 

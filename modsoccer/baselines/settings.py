@@ -20,13 +20,17 @@ TASKS = ("shoot", "shoot_avoid")
 # of 4-5 primitives a macro-action; overrides come through ``BaselineSettings.hyper``.
 DEFAULT_HYPER: dict[str, dict[str, Any]] = {
     "dqn": {
-        "learning_rate": 5e-4,
+        # More updates a step and a shorter warm-up than SB3's own: on `shoot` from the state,
+        # 30,000 primitives, these made 80 % success on 50 held-out episodes, against 6 % with
+        # learning_starts 1,000, train_freq 4, target_update_interval 1,000, exploration 0.5
+        # (docs/decisions.md, "Deep RL baselines").
+        "learning_rate": 1e-3,
         "buffer_size": 100_000,
-        "learning_starts": 1_000,
-        "batch_size": 64,
-        "train_freq": 4,
-        "target_update_interval": 1_000,
-        "exploration_fraction": 0.5,  # of the budget in primitives (the run's clock)
+        "learning_starts": 300,
+        "batch_size": 32,
+        "train_freq": 1,
+        "target_update_interval": 300,
+        "exploration_fraction": 0.3,  # of the budget in primitives (the run's clock)
         "exploration_final_eps": 0.05,
     },
     "ppo": {

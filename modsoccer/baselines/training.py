@@ -113,6 +113,7 @@ class BaselineRun:
         self._cpu_start = time.process_time()
         self._eval_macro = None
         self.model = None
+        self.saved_at = 0  # primitives of the last saved model
 
     # -------------------------------------------------------------- the model and its env
     def _vec_env(self, primitives: int) -> DummyVecEnv:
@@ -156,7 +157,7 @@ class BaselineRun:
         self.cpu_before = float(record.get("cpu_seconds", 0.0))
         cls = ALGORITHM_CLASSES[s.algorithm]
         model = cls.load(self.out / MODEL, device=s.device)
-        done = int(model.primitives_done)
+        done = self.saved_at = int(model.primitives_done)
         model.set_env(self._vec_env(done))
         model.set_random_seed(model_seed(self.seed, done))
         model.env.seed(env_seed(self.seed, done))
@@ -171,8 +172,8 @@ class BaselineRun:
     @property
     def next_save(self) -> int:
         """Primitives at which the next model is saved."""
-        done = self.model.primitives_done
-        return (done // self.settings.checkpoint_every + 1) * self.settings.checkpoint_every
+        every = self.settings.checkpoint_every
+        return (self.saved_at // every + 1) * every
 
     # -------------------------------------------------------------- curve and files
     def evaluate(self, episodes: int, seed: int, **options) -> dict:
@@ -234,6 +235,7 @@ class BaselineRun:
         describes a model.zip at least as far along).
         """
         self.out.mkdir(parents=True, exist_ok=True)
+        self.saved_at = int(self.model.primitives_done)
         with atomic_path(self.out / MODEL) as tmp, open(tmp, "wb") as f:
             self.model.save(f)  # a file object: SB3 would append .zip to a path's name
         write_json(self.out / RUN_JSON, self.record())

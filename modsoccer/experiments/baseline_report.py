@@ -139,7 +139,7 @@ def markdown(
         wall = mean_std([e.get("learning_wall_seconds") for e in runs])[0]
         parts = [
             f"{fmt(spent, 0)} primitives a run"
-            + ("" if not parity else f" ({spent / parity:.2f}x budget parity, {parity:,.0f})"),
+            + ("" if not parity else f" ({100 * spent / parity:.3g} % of parity, {parity:,.0f})"),
             f"{fmt(wall, 0)} s of training a run",
         ]
         p = improve.get(method)
