@@ -173,6 +173,34 @@ def test_a_saved_model_loads_to_the_same_greedy_policy(algorithm, tmp_path):
     assert (a == b).all() and len(set(a.tolist())) > 1
 
 
+@pytest.mark.parametrize(
+    "algorithm, hyper",
+    [
+        ("dqn", {"buffer_size": 200, "learning_starts": 5, "batch_size": 4}),
+        ("ppo", {"n_steps": 8, "batch_size": 4, "n_epochs": 1}),
+    ],
+)
+def test_pixels_go_through_sb3s_cnn_in_training_and_evaluation(algorithm, hyper, tmp_path):
+    settings = BaselineSettings(
+        algorithm=algorithm,
+        observation="pixels",
+        task="shoot",
+        world=EASY,
+        episode_seconds=2.0,
+        primitives=40,
+        eval_every=40,
+        eval_episodes=1,
+        checkpoint_every=40,
+        device="cpu",
+        hyper=hyper,
+    )
+    run = train(settings, 0, tmp_path)
+    assert set(run.model.observation_space.spaces) == {"image", "set_aside"}
+    assert any(type(m).__name__ == "NatureCNN" for m in run.model.policy.modules())
+    assert run.record()["primitives"] >= 40
+    assert run.evaluate(2, HELD_OUT)["episodes"] == 2
+
+
 KILLED = """
 import sys
 from modsoccer.baselines.settings import BaselineSettings

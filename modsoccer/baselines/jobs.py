@@ -15,6 +15,7 @@ from pathlib import Path
 
 from modsoccer.baselines.settings import BaselineSettings
 from modsoccer.baselines.training import train
+from modsoccer.behaviours.spec import run_states
 from modsoccer.config import override
 from modsoccer.coordination.runs import EVALUATION, coordination_settings, read_result
 from modsoccer.experiments.budget import PARITY, budget
@@ -57,7 +58,7 @@ def learn_baseline(
     algorithm, observation = name.split("_", 1)
     changes = dict(baseline)
     spend = budget(changes.pop("budget", PARITY), {"shoot": shoot_run, "avoid": avoid_run}, c.steps)
-    states = read_run_json(shoot_run)["settings"].get("states", {})
+    states = run_states(read_run_json(shoot_run)["settings"])  # the shooter's state space
     settings = override(
         BaselineSettings(
             algorithm=algorithm,

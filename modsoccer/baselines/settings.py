@@ -10,6 +10,7 @@ from typing import Any
 from modsoccer.baselines.observations import check_observation
 from modsoccer.control.macro import MacroSettings
 from modsoccer.coordination.methods import BASELINE_ALGORITHMS as ALGORITHMS
+from modsoccer.coordination.methods import check_device
 from modsoccer.errors import UsageError
 from modsoccer.perception.switch import check_perception, keeper_changes, world_changes
 
@@ -111,8 +112,7 @@ class BaselineSettings:
         for name in ("primitives", "eval_every", "eval_episodes", "checkpoint_every", "threads"):
             if getattr(self, name) < 1:
                 raise UsageError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
-            raise UsageError(f"device must be auto, cpu or cuda[:N], got {self.device!r}")
+        check_device(self.device)
         return self
 
     @property

@@ -83,3 +83,18 @@ def select_baselines(spec: str | list | tuple) -> tuple[str, ...]:
             f"unknown baselines {unknown}: choose all, none, or names from {', '.join(BASELINES)}"
         )
     return tuple(b for b in BASELINES if b in spec)
+
+
+DEVICES = ("auto", "cpu", "cuda")
+"""torch's devices a baseline may name (``cuda:N`` too): ``auto`` takes a GPU where torch sees
+one."""
+
+
+def check_device(device: str) -> str:
+    """``device`` if torch's device names allow it (:data:`DEVICES`, ``cuda:N``), else a
+    one-line UsageError.
+    """
+    index = device.removeprefix("cuda:")
+    if device in DEVICES or (device.startswith("cuda:") and index.isdigit()):
+        return device
+    raise UsageError(f"--device must be auto, cpu, cuda or cuda:N, got {device!r}")

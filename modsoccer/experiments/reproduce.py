@@ -28,7 +28,13 @@ from importlib import resources
 from pathlib import Path
 
 from modsoccer.behaviours.spec import MODULES
-from modsoccer.coordination.methods import ALL_FIXED, ALL_LEARNERS, LEARNERS, METHODS
+from modsoccer.coordination.methods import (
+    ALL_FIXED,
+    ALL_LEARNERS,
+    LEARNERS,
+    METHODS,
+    check_device,
+)
 from modsoccer.errors import UsageError
 from modsoccer.experiments import report
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
@@ -231,6 +237,7 @@ def run(args: argparse.Namespace) -> int:
                 "baselines (or pip install 'modsoccer[baselines]')"
             )
     if args.device is not None:
+        check_device(args.device)
         changes["baseline"] = {**settings.baseline, "device": args.device}
     settings = dataclasses.replace(settings, **changes)
     if settings.modules != "train":
