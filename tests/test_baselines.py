@@ -108,21 +108,28 @@ EASY = {
 }
 
 
+def tiny(primitives: int, **changes) -> dict:
+    """A run's settings on the tiny task, on the CPU: curve points and saves every third of
+    its ``primitives``; ``changes`` over them.
+    """
+    third = primitives // 3
+    return {
+        "task": "shoot",
+        "world": EASY,
+        "episode_seconds": 10.0,
+        "primitives": primitives,
+        "eval_every": third,
+        "eval_episodes": 2,
+        "checkpoint_every": third,
+        "device": "cpu",
+        **changes,
+    }
+
+
 @pytest.fixture(scope="module")
 def learned(tmp_path_factory):
     """DQN on the tiny shooting task from the state, 3,000 primitives (about 600 actions)."""
-    settings = BaselineSettings(
-        algorithm="dqn",
-        observation="state",
-        task="shoot",
-        world=EASY,
-        episode_seconds=10.0,
-        primitives=3_000,
-        eval_every=1_500,
-        eval_episodes=4,
-        checkpoint_every=1_000,
-        device="cpu",
-    )
+    settings = BaselineSettings(**tiny(3_000, algorithm="dqn", observation="state"))
     return settings, train(settings, 0, tmp_path_factory.mktemp("dqn") / "run")
 
 
@@ -137,7 +144,7 @@ def test_a_baseline_learns_to_shoot_where_a_random_policy_does_not(learned):
     assert model["success_pct"] >= random["success_pct"] + 30.0, (model, random)
     assert 3_000 <= run.record()["primitives"] < 3_000 + 30
     curve = read_curve_csv(run.out / "curve.csv")
-    assert [row["env_steps"] // 1_500 for row in curve] == [1, 2]
+    assert [row["env_steps"] // 1_000 for row in curve] == [1, 2, 3]
 
 
 def test_the_package_evaluation_gives_sb3s_episode_returns_on_the_same_seeds(tmp_path):
@@ -181,23 +188,13 @@ def test_a_saved_model_loads_to_the_same_greedy_policy(algorithm, tmp_path):
     ],
 )
 def test_pixels_go_through_sb3s_cnn_in_training_and_evaluation(algorithm, hyper, tmp_path):
-    settings = BaselineSettings(
-        algorithm=algorithm,
-        observation="pixels",
-        task="shoot",
-        world=EASY,
-        episode_seconds=2.0,
-        primitives=40,
-        eval_every=40,
-        eval_episodes=1,
-        checkpoint_every=40,
-        device="cpu",
-        hyper=hyper,
+    changes = {"observation": "pixels", "episode_seconds": 2.0, "eval_episodes": 1}
+    run = train(
+        BaselineSettings(**tiny(42, algorithm=algorithm, hyper=hyper, **changes)), 0, tmp_path
     )
-    run = train(settings, 0, tmp_path)
     assert set(run.model.observation_space.spaces) == {"image", "set_aside"}
     assert any(type(m).__name__ == "NatureCNN" for m in run.model.policy.modules())
-    assert run.record()["primitives"] >= 40
+    assert run.record()["primitives"] >= 42
     assert run.evaluate(2, HELD_OUT)["episodes"] == 2
 
 
@@ -211,19 +208,7 @@ train(settings, 2, sys.argv[1])
 
 
 def test_a_killed_run_resumes_from_its_last_saved_model(tmp_path):
-    fields = {
-        "algorithm": "dqn",
-        "observation": "state",
-        "task": "shoot",
-        "primitives": 3_000,
-        "eval_every": 1_000,
-        "eval_episodes": 2,
-        "checkpoint_every": 1_000,
-        "episode_seconds": 10.0,
-        "world": EASY,
-        "device": "cpu",
-        "hyper": {"learning_starts": 100},
-    }
+    fields = tiny(3_000, algorithm="dqn", observation="state", hyper={"learning_starts": 100})
     out = tmp_path / "run"
     env = {**os.environ, ENV_VAR: "wrote:run.json:2"}  # killed after its second save
     killed = subprocess.run(

@@ -148,9 +148,10 @@ def reproduce(
         stored = json.loads(previous.read_text()).get("settings")
         if stored is not None:  # an experiment from before --methods ran the paper's six
             stored.setdefault("methods", list(METHODS))
-            defaults = dataclasses.asdict(ReproduceSettings())  # and before the baselines
+            # One from before the baselines (issue 23): they change none of its runs.
+            current = json.loads(json.dumps(record["settings"]))
             for key in ("baselines", "baseline_methods", "baseline"):
-                stored.setdefault(key, json.loads(json.dumps(defaults[key])))
+                stored.setdefault(key, current[key])
         if stored is not None and stored != json.loads(json.dumps(record["settings"])):
             raise UsageError(
                 f"{out} holds an experiment of other settings: use another --out, or the same "
