@@ -214,7 +214,8 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     write_csv(out / "table1.csv", table1)
     # Wall seconds differ between equal runs: the report and summary.json show them, and the
     # CSV tables hold only what the same seeds reproduce byte for byte.
-    write_csv(out / "table2.csv", [_without(row, WALL_COLUMNS) for row in table2])
+    if table2:  # none without a learner (--methods of fixed rules only)
+        write_csv(out / "table2.csv", [_without(row, WALL_COLUMNS) for row in table2])
     hidden = _hidden_comparison(evals, out, settings.seeds)
     if hidden["table3"]:
         write_csv(out / "table3.csv", hidden["table3"])
