@@ -277,7 +277,7 @@ def test_reproduce_runs_a_baseline_as_a_further_method_with_rliables_aggregates(
     figures = {(r["method"], r["figure"]) for r in _csv(tmp_path / "x" / "aggregates.csv")}
     assert ("dqn_state", "iqm_success_pct") in figures
     assert ("dqn_state", "p_improve_success_pct") in figures
-    assert ("dqn_state", "p_improve_steps_to_collision") in figures
+    assert ("dqn_state", "p_improve_steps_to_collision") not in figures  # of success only
     assert ("only_shooting", "p_improve_success_pct") not in figures
 
 

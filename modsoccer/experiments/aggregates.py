@@ -1,7 +1,7 @@
 """Table 1's aggregates over runs by rliable (Agarwal et al., NeurIPS 2021): the interquartile
 mean (IQM) of each method and column with its stratified-bootstrap 95 % interval, the
-probability that each method improves on only shooting, and performance profiles of success;
-``aggregates.csv`` and ``aggregates.png``.
+probability that each method improves on only shooting's success, and performance profiles of
+success; ``aggregates.csv`` and ``aggregates.png``.
 
 A score is one run's figure of its held-out episodes (as Table 1's means are of them), and the
 task is one: ``shoot_avoid``; rliable resamples runs. Its bootstrap draws from numpy's global
@@ -24,13 +24,17 @@ from pathlib import Path
 import numpy as np
 
 from modsoccer.experiments.orderings import LABELS, METRICS
-from modsoccer.experiments.statistics import CONFIDENCE, RESAMPLES, SEED
+from modsoccer.experiments.statistics import CONFIDENCE, SEED
 from modsoccer.io.atomic import atomic_path, write_csv
 
 BASE = "only_shooting"  # the method every learner's probability of improvement is against
 AGGREGATES_CSV = "aggregates.csv"
 AGGREGATES_PNG = "aggregates.png"
-TAUS = np.linspace(0.0, 100.0, 101)  # success thresholds of the performance profiles (%)
+TAUS = np.linspace(0.0, 100.0, 21)  # success thresholds of the performance profiles (%)
+# rliable's bootstrap runs a Python call a resample (scipy's Mann-Whitney U for the probability
+# of improvement: about 4 ms each here); 1,000 resamples keep the report's aggregates under a
+# minute of one core for a dozen methods, a bound's Monte Carlo error about 2 % of the width.
+RESAMPLES = 1000
 
 
 @contextlib.contextmanager
@@ -90,7 +94,7 @@ def aggregates(
         for method in by_method:
             low, high = (float(v) for v in np.ravel(intervals[method]))
             rows.append(_row(method, f"iqm_{column}", float(points[method][0]), low, high))
-        if BASE not in by_method:
+        if BASE not in by_method or column != "success_pct":  # improvement: of success
             continue
         # Lower steps to shooting is better: improvement is P(X < Y), P(-X > -Y).
         sign = -1.0 if column == "steps_to_shoot" else 1.0
