@@ -26,8 +26,8 @@ $(STAMP): pyproject.toml $(LOCK)
 setup: $(STAMP)
 
 # The deep RL baselines (issue 23, modsoccer[baselines]: Stable-Baselines3, torch's CPU build,
-# rliable), on top of setup: about 40 s and 0.9 GB here, kept out of setup by the issue's rule
-# (over ~2 min or 1.5 GB on a slow mirror: torch alone is a 183 MB wheel, 0.6 GB installed).
+# rliable), on top of setup: 122 s and 0.88 GB more on a fresh venv here, past the ~2 minutes
+# the issue allows setup, and it moves pandas below 3: a target of its own (CI runs it).
 # Their lock is the main one's superset (the same pins, pandas below 3: pyproject.toml says
 # why); torch's CPU wheel comes from pip's find-links or PyTorch's CPU index.
 BASELINES_LOCK := requirements-baselines.lock
