@@ -34,8 +34,11 @@ BASELINES_LOCK := requirements-baselines.lock
 BASELINES_STAMP := $(VENV)/.baselines
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_WHEELS ?= /opt/wheels
+# A folder of wheels holding torch's, else PyTorch's index (asked only then: pip retries an
+# unreachable index for every package of the lock).
+TORCH_SOURCE := $(if $(wildcard $(TORCH_WHEELS)/torch-*.whl),--find-links $(TORCH_WHEELS),--extra-index-url $(TORCH_INDEX))
 $(BASELINES_STAMP): $(STAMP) $(BASELINES_LOCK)
-	$(BIN)/pip install -q --require-hashes --extra-index-url $(TORCH_INDEX) -r $(BASELINES_LOCK)
+	$(BIN)/pip install -q --require-hashes $(TORCH_SOURCE) -r $(BASELINES_LOCK)
 	@touch $(BASELINES_STAMP)
 
 baselines: $(BASELINES_STAMP)
