@@ -437,3 +437,16 @@ def test_an_unreachable_ray_cluster_is_refused_in_one_line(tmp_path):
 
     with pytest.raises(UsageError, match="cannot reach the Ray cluster at 127.0.0.1:1"):
         run_jobs([Job("a", "jobfns:square", {"x": 1})], backend="ray", address="127.0.0.1:1")
+
+
+def test_a_preset_that_runs_baselines_is_refused_as_a_sweep_in_one_line(tmp_path):
+    """A preset's baseline settings sweep as they are (only ``reproduce --baselines`` reads
+    them); one that asks to run baselines is refused, not silently swept without them.
+    """
+    assert sweep_config.load_config("quick").methods  # quick describes its baselines
+    preset = tmp_path / "b.toml"
+    preset.write_text('seeds = 1\nbaselines = "dqn_state"\n[baseline]\nbudget = 100\n')
+    with pytest.raises(UsageError, match="does not run the deep RL baselines"):
+        sweep_config.load_config(str(preset))
+    preset.write_text('seeds = 1\nbaseline_methods = "dqn_state"\n[baseline]\nbudget = 100\n')
+    assert sweep_config.load_config(str(preset)).seeds == (0,)

@@ -229,6 +229,12 @@ def load_config(name_or_path: str) -> SweepConfig:
     if hidden:
         coordination = raw.setdefault("coordination", {})
         coordination["hidden"] = {**coordination.get("hidden", {}), **hidden}
+    # A preset's deep RL baselines (issue 23) are run by reproduce alone: their settings are
+    # read only when they run, so a preset that merely describes them sweeps as it is.
+    if raw.pop("baselines", ()):
+        raise UsageError(f"{where}: a sweep does not run the deep RL baselines: use reproduce")
+    raw.pop("baseline_methods", None)
+    raw.pop("baseline", None)
     known = {f.name for f in dataclasses.fields(SweepConfig)}
     unknown = sorted(set(raw) - known)
     if unknown:
