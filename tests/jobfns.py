@@ -27,3 +27,8 @@ def after(names: list[str], log: str) -> dict:
     """Succeeds only if the jobs it depends on wrote their lines to ``log`` first."""
     done = Path(log).read_text().split() if Path(log).exists() else []
     return {"saw": done}
+
+
+def pid() -> dict:
+    """The process the job ran in."""
+    return {"pid": os.getpid()}

@@ -84,16 +84,22 @@ def test_failed_video_leaves_no_file(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_every_command_has_help():
+def test_every_command_has_help(capsys):
+    """Every subcommand's ``--help`` prints its usage and exits 0 (in this process: a
+    process a command cost 50 s of the suite; the console script's own run is the test below).
+    """
     import argparse
 
-    from modsoccer.cli import build_parser
+    from modsoccer.cli import build_parser, main
 
     (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
     assert {"rollout", "train", "evaluate", "bench"} <= set(sub.choices)
     for name in sub.choices:
-        proc = cli(name, "--help", timeout=60)
-        assert proc.returncode == 0 and "usage" in proc.stdout, name
+        with pytest.raises(SystemExit) as ended:
+            main([name, "--help"])
+        assert ended.value.code == 0 and "usage: modsoccer " + name in capsys.readouterr().out
+    proc = cli("--help", timeout=60)
+    assert proc.returncode == 0 and "usage" in proc.stdout and "reproduce" in proc.stdout
 
 
 def test_overlay_video_carries_the_state_caption(tmp_path):

@@ -3,6 +3,8 @@ worker survived, bad job lists refused in one line."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from modsoccer.errors import UsageError
@@ -32,6 +34,25 @@ def test_jobs_run_after_their_dependencies_and_failures_stay_contained(tmp_path)
     assert not out["dead"].ok and "died (exit code -9)" in out["dead"].error
     assert not out["later"].ok
     assert out["alone"].ok and out["alone"].summary["square"] == 16
+
+
+def test_a_job_whose_results_are_all_complete_runs_here_without_a_worker(tmp_path):
+    """A finished job only reads its results back: no process is started for it. One result
+    missing, or one cut short, and it runs in a worker as any other.
+    """
+    complete, cut = tmp_path / "a.json", tmp_path / "b.json"
+    complete.write_text('{"x": 1}')
+    cut.write_text('{"x": ')  # not JSON: the job did not finish writing it
+    jobs = [
+        Job("finished", "jobfns:pid", done=(str(complete),)),
+        Job("one_missing", "jobfns:pid", done=(str(complete), str(tmp_path / "none.json"))),
+        Job("one_cut", "jobfns:pid", done=(str(complete), str(cut))),
+        Job("no_results", "jobfns:pid"),
+        Job("after_it", "jobfns:pid", after=("finished",), done=(str(complete),)),
+    ]
+    out = run_jobs(jobs, workers=2, progress=False)
+    here = {name for name, o in out.items() if o.summary["pid"] == os.getpid()}
+    assert here == {"finished", "after_it"}
 
 
 @pytest.mark.parametrize(

@@ -182,7 +182,10 @@ def test_a_splitting_avoider_learns_with_a_rate_down_to_zero_unless_told_otherwi
     assert named.alpha_min == 0.01 and named.hidden.enabled
     out = tmp_path / "r"
     args = ["train", "--module", "avoid", "--steps", "300", "--out", str(out), "--no-progress"]
-    assert main([*args, "--hidden-states", "--set", "eval_every=1000000"]) == 0
+    # A curve point of one episode and no final selection: the test is of the kept settings.
+    sets = ["--set", "eval_every=1000000", "--set", "eval_episodes=1"]
+    sets += ["--set", "select_candidates=0"]
+    assert main([*args, "--hidden-states", *sets]) == 0
     stored = json.loads((out / "run.json").read_text())["settings"]
     assert stored["alpha_min"] == 0.0 and stored["hidden"]["enabled"]
 

@@ -31,10 +31,45 @@ BASE = "only_shooting"  # the method every learner's probability of improvement 
 AGGREGATES_CSV = "aggregates.csv"
 AGGREGATES_PNG = "aggregates.png"
 TAUS = np.linspace(0.0, 100.0, 21)  # success thresholds of the performance profiles (%)
-# rliable's bootstrap runs a Python call a resample (scipy's Mann-Whitney U for the probability
-# of improvement: about 4 ms each here); 1,000 resamples keep the report's aggregates under a
-# minute of one core for a dozen methods, a bound's Monte Carlo error about 2 % of the width.
+# rliable's bootstrap runs a Python call a resample; 1,000 resamples keep a bound's Monte Carlo
+# error about 2 % of the interval's width. The statistics it calls are the ones below, which
+# give rliable's own values bit for bit without scipy's per-call overhead (its trim_mean, its
+# Mann-Whitney U and the np.vectorize of its profiles: 0.4-4 ms a call, 38 s of a tiny
+# experiment's report of eleven methods, against a few seconds now).
 RESAMPLES = 1000
+
+
+def iqm(scores: np.ndarray) -> np.ndarray:
+    """The interquartile mean as rliable's ``aggregate_iqm`` (scipy's ``trim_mean(scores,
+    0.25, axis=None)``), computed as scipy does (the same partition and slice, so the same
+    float), as a one-element array.
+    """
+    a = np.ravel(scores)
+    low = int(0.25 * a.size)
+    high = a.size - low
+    return np.array([np.mean(np.partition(a, (low, high - 1))[low:high])])
+
+
+def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """The probability of improvement as rliable's: P(X > Y) per task (ties count a half), the
+    Mann-Whitney U of X over the pairs of runs, averaged over tasks. U is counted, where scipy
+    sums ranks: both are exact in floats (whole numbers and halves), so the values are equal.
+    """
+    per_task = []
+    for task in range(scores_x.shape[1]):
+        x, y = scores_x[:, task], scores_y[:, task]
+        if np.array_equal(x, y):
+            per_task.append(0.5)
+            continue
+        greater = np.count_nonzero(x[:, None] > y[None, :])
+        ties = np.count_nonzero(x[:, None] == y[None, :])
+        per_task.append((greater + 0.5 * ties) / (x.size * y.size))
+    return float(np.mean(per_task))
+
+
+def score_distribution(scores: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """The run score distribution as rliable's: the fraction of scores above each threshold."""
+    return np.mean(np.ravel(scores)[:, None] > np.asarray(taus)[None, :], axis=0)
 
 
 @contextlib.contextmanager
@@ -77,10 +112,6 @@ def aggregates(
         ``ci_high``.
     """
     from rliable import library as rly
-    from rliable import metrics
-
-    def iqm(x: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(x)])
 
     rows = []
     for column, key in METRICS:
@@ -104,7 +135,7 @@ def aggregates(
         with seeded(seed):
             points, intervals = rly.get_interval_estimates(
                 pairs,
-                metrics.probability_of_improvement,
+                probability_of_improvement,
                 reps=resamples,
                 confidence_interval_size=CONFIDENCE,
             )
@@ -115,7 +146,9 @@ def aggregates(
     success = scores(evals, "success_pct")
     if success:
         with seeded(seed):
-            fractions, bands = rly.create_performance_profile(success, TAUS, reps=resamples)
+            fractions, bands = rly.create_performance_profile(
+                success, TAUS, custom_profile_func=score_distribution, reps=resamples
+            )
         profiles = {m: (fractions[m], bands[m]) for m in success}
     return {"rows": rows, "profiles": profiles}
 

@@ -48,6 +48,7 @@ import numpy as np
 from modsoccer.config import lookup
 from modsoccer.coordination.learner import CoordinationSettings
 from modsoccer.coordination.methods import FIXED
+from modsoccer.coordination.runs import EVALUATION
 from modsoccer.errors import UsageError
 from modsoccer.experiments.calibration import (
     BASE,
@@ -268,6 +269,7 @@ def plan(config: SearchConfig, out: Path) -> tuple[list[Job], list[dict]]:
                     "out": str(world_dir / f"seed{seed}"),
                 },
                 after=(train,),
+                done=tuple(str(world_dir / f"seed{seed}" / m / EVALUATION) for m in FIXED),
             )
         records.append({"world": world, "dir": str(world_dir), "avoider": str(avoider_dir)})
     return list(jobs.values()), records

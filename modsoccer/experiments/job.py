@@ -9,10 +9,12 @@ engines (:mod:`.runner`'s local processes and :mod:`.ray_backend`) run jobs thro
 from __future__ import annotations
 
 import importlib
+import json
 import time
 import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from modsoccer.errors import UsageError
@@ -28,12 +30,29 @@ class Job:
         kwargs: JSON-ready keyword arguments.
         after: Names of the jobs whose outputs it needs; it starts when they have succeeded,
             and fails without running if one of them failed.
+        done: The JSON results it writes last, each atomically. Once all of them are
+            complete the job only reads them back, so the scheduler calls it in its own
+            process (:func:`finished`) instead of starting a worker for it: a rerun of a
+            finished experiment starts none.
     """
 
     name: str
     function: str
     kwargs: dict[str, Any] = field(default_factory=dict)
     after: tuple[str, ...] = ()
+    done: tuple[str, ...] = ()
+
+
+def finished(job: Job) -> bool:
+    """Whether every one of ``job.done`` (at least one) is a complete JSON file."""
+    if not job.done:
+        return False
+    for path in job.done:
+        try:
+            json.loads(Path(path).read_text())
+        except (OSError, ValueError):
+            return False
+    return True
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from modsoccer.coordination.methods import (
     METHODS,
     check_device,
 )
+from modsoccer.coordination.runs import EVALUATION
 from modsoccer.errors import UsageError
 from modsoccer.experiments import report
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
@@ -99,9 +100,9 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
             "out": str(where),
         }
         if chosen:
-            jobs.append(
-                Job(f"seed{seed}/fixed", f"{JOBS}:evaluate_fixed_methods", fixed, tuple(after))
-            )
+            done = tuple(str(where / m / EVALUATION) for m in chosen)
+            name = f"seed{seed}/fixed"
+            jobs.append(Job(name, f"{JOBS}:evaluate_fixed_methods", fixed, tuple(after), done))
         for method in learners(settings):
             kwargs = {
                 **common,
@@ -111,7 +112,9 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
                 "out": str(where / method),
                 "which": settings.learner_table,
             }
-            jobs.append(Job(f"seed{seed}/{method}", f"{JOBS}:learn_method", kwargs, tuple(after)))
+            done = (str(where / method / EVALUATION),)
+            name = f"seed{seed}/{method}"
+            jobs.append(Job(name, f"{JOBS}:learn_method", kwargs, tuple(after), done))
         for name in settings.baselines:
             kwargs = {
                 **common,
@@ -122,7 +125,8 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
                 "seed": seed,
                 "out": str(where / name),
             }
-            jobs.append(Job(f"seed{seed}/{name}", BASELINE_JOB, kwargs, tuple(after)))
+            done = (str(where / name / EVALUATION),)
+            jobs.append(Job(f"seed{seed}/{name}", BASELINE_JOB, kwargs, tuple(after), done))
     return jobs
 
 
@@ -140,6 +144,19 @@ def reproduce(
 ) -> dict:
     """Run the experiment into ``out`` and write its tables, report and figures."""
     out = Path(out)
+    record_settings(settings, out, workers)
+    start = time.perf_counter()
+    outcomes: dict[str, Outcome] = run_jobs(plan(settings, out), workers, progress)
+    seconds = time.perf_counter() - start
+    return report.write(settings, out, outcomes, seconds, workers)
+
+
+def record_settings(settings: ReproduceSettings, out: Path, workers: int) -> None:
+    """Write ``out/settings.json``, refusing a folder that holds an experiment of others.
+
+    Raises:
+        UsageError: ``out`` is a file, or its experiment was run with other settings.
+    """
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
@@ -161,10 +178,6 @@ def reproduce(
                 "preset and options"
             )
     write_json(previous, record)
-    start = time.perf_counter()
-    outcomes: dict[str, Outcome] = run_jobs(plan(settings, out), workers, progress)
-    seconds = time.perf_counter() - start
-    return report.write(settings, out, outcomes, seconds, workers)
 
 
 def add_parser(subparsers) -> None:

@@ -24,7 +24,14 @@ from typing import Any, Protocol
 from tqdm import tqdm
 
 from modsoccer.errors import UsageError
-from modsoccer.experiments.job import Job, Outcome, call_reporting, check_jobs, one_line
+from modsoccer.experiments.job import (
+    Job,
+    Outcome,
+    call_reporting,
+    check_jobs,
+    finished,
+    one_line,
+)
 from modsoccer.experiments.ray_backend import RayEngine
 
 
@@ -39,6 +46,15 @@ def _worker(function: str, kwargs: dict[str, Any], conn) -> None:
         conn.send(("error", one_line(error)))
     finally:
         conn.close()
+
+
+def call_here(job: Job) -> Outcome:
+    """Run a :func:`finished` job in this process, as a worker would."""
+    try:
+        summary, seconds = call_reporting(job.function, job.kwargs)
+    except Exception as error:  # noqa: BLE001 - reported like a worker's failure
+        return Outcome(job.name, False, error=one_line(error))
+    return Outcome(job.name, True, summary=summary, seconds=round(seconds, 3))
 
 
 class LocalEngine:
@@ -141,6 +157,9 @@ def schedule(
                 if failed:
                     del pending[name]
                     finish(Outcome(name, False, error=f"not run: {', '.join(failed)} failed"))
+                elif all(a in outcomes for a in job.after) and finished(job):
+                    del pending[name]
+                    finish(call_here(job))  # it only reads its results back
                 elif (engine.slots is None or len(running) < engine.slots) and all(
                     a in outcomes for a in job.after
                 ):

@@ -26,6 +26,7 @@ import io
 import json
 import math
 import os
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -33,9 +34,10 @@ import numpy as np
 
 from modsoccer.coordination.runs import EVALUATION, read_result
 from modsoccer.errors import UsageError
+from modsoccer.experiments import report
 from modsoccer.experiments.calibrate import AVOIDER_RECIPE
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
-from modsoccer.experiments.reproduce import plan, reproduce
+from modsoccer.experiments.reproduce import plan, record_settings
 from modsoccer.experiments.runner import Job, run_jobs
 from modsoccer.experiments.statistics import (
     Episodes,
@@ -79,7 +81,9 @@ def cell_settings(base: ReproduceSettings, speed: float, view_range: float) -> R
 
 def _prefixed(jobs: Sequence[Job], prefix: str) -> list[Job]:
     return [
-        Job(f"{prefix}/{j.name}", j.function, j.kwargs, tuple(f"{prefix}/{a}" for a in j.after))
+        dataclasses.replace(
+            j, name=f"{prefix}/{j.name}", after=tuple(f"{prefix}/{a}" for a in j.after)
+        )
         for j in jobs
     ]
 
@@ -246,18 +250,22 @@ def sensitivity(
     jobs = []
     for speed, view, settings in cells:
         name = cell_name(speed, view)
+        record_settings(settings, out / name, workers)
         jobs += _prefixed(plan(settings, out / name), name)
     # Every cell's jobs at once (an avoider first, then its three methods), so that the
-    # workers stay busy; then each cell's report from its finished runs.
+    # workers stay busy; then each cell's report from its finished runs' outcomes.
+    start = time.perf_counter()
     outcomes = run_jobs(jobs, workers, progress)
+    seconds = time.perf_counter() - start
     failed = sorted(n for n, o in outcomes.items() if not o.ok)
     rows = []
     for speed, view, settings in cells:
-        folder = out / cell_name(speed, view)
-        episodes = cell_episodes(folder, settings.seeds)
+        name = cell_name(speed, view)
+        episodes = cell_episodes(out / name, settings.seeds)
         if episodes is None:
             continue
-        reproduce(settings, folder, workers=1, progress=False)
+        mine = {k.split("/", 1)[1]: o for k, o in outcomes.items() if k.startswith(f"{name}/")}
+        report.write(settings, out / name, mine, seconds, workers)
         rows += cell_rows(speed, view, episodes)
     with atomic_path(out / "sensitivity.csv") as tmp:
         Path(tmp).write_text(to_csv(rows))
