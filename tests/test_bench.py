@@ -26,8 +26,17 @@ def test_bench_json_has_every_figure_and_consistent_ratios(capsys):
         "camera_loop_steps_per_s",
         "projected_loop_steps_per_s",
         "projected_loop_physics_steps_per_s",
+        "camera_loop_physics_steps_per_s",
+        "camera_loop_render_ms",
+        "camera_limit_steps_per_s",
+        "camera_over_limit",
     ):
         assert out[key] > 0, key
+    # The camera loop's limit: its rollout's physics and one frame a control step.
+    step_s = 1 / out["camera_loop_physics_steps_per_s"] + out["camera_loop_render_ms"] / 1e3
+    assert abs(out["camera_limit_steps_per_s"] * step_s - 1) < 1e-2
+    limit = out["camera_loop_steps_per_s"] / out["camera_limit_steps_per_s"]
+    assert abs(out["camera_over_limit"] - limit) < 1e-2
     ratio = out["projected_loop_steps_per_s"] / out["projected_loop_physics_steps_per_s"]
     assert abs(out["projected_over_physics"] - ratio) < 1e-2
     raw = out["projected_loop_steps_per_s"] / out["physics_raw_steps_per_s"]

@@ -5,6 +5,7 @@ and the per-call costs of the projected path (:func:`projector_costs`).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,11 +21,16 @@ from modsoccer.experiments.bench.world import (
 from modsoccer.perception import vision
 from modsoccer.perception.projection import Projector
 from modsoccer.perception.switch import open_env
+from modsoccer.tasks.camera import camera, render
 
 
 def _perception_loop(
-    perception: str, steps: int, repeats: int, physics_too: bool = False
-) -> tuple[float, float | None]:
+    perception: str,
+    steps: int,
+    repeats: int,
+    physics_too: bool = False,
+    clock: Callable[[], float] = time.perf_counter,
+) -> tuple[float, float | None, float | None]:
     """Steps/s of env step + percept + composite state encode, through one perception.
 
     Each repeat runs the benchmark's rollout from the first reset, so that every repeat, and
@@ -35,25 +41,34 @@ def _perception_loop(
         perception: ``camera`` or ``projected``.
         steps: Control steps of the rollout.
         repeats: Repeats; the best is kept.
-        physics_too: Also replay the rollout's controls on the physics alone, alternating
-            with the loop's repeats, so that the loop and the physics it rides on are timed
-            on one environment under one machine load (a shared machine's load drifts over
-            a benchmark's minute).
+        physics_too: Also replay the rollout's controls on the physics alone (and, with the
+            camera, render the rollout's frames), alternating with the loop's repeats, so
+            that the loop and what it rides on are timed on one environment under one
+            machine load (a shared machine's load drifts over a benchmark's minute).
+        clock: What everything is timed with (see :class:`Stopwatch`).
 
     Returns:
-        The loop's best steps/s, and the physics replay's (``None`` without ``physics_too``).
+        The loop's best steps/s, the physics replay's and the camera's best milliseconds a
+        frame (each ``None`` unless timed).
     """
     env, perceive = open_env("shoot_avoid", 0, perception)
     space = states.shoot_avoid_space()
     actions = rollout_actions(steps)
     episodes = record_controls(env, actions) if physics_too else None
     substeps = round(env.control_timestep() / env.physics.timestep())
+    settings = env.task.settings
+    robot, visited = None, []
+    if physics_too and perception == "camera":
+        robot = camera(
+            env.physics, env.task.car.camera, settings.camera_height, settings.camera_width
+        )
+        visited = _visited_states(env, actions)
     actions = actions.tolist()
-    best, physics = float("inf"), 0.0
+    best, physics, frame = float("inf"), 0.0, float("inf")
     for _ in range(repeats):
         env.reset()
         space.reset()
-        with Stopwatch() as watch:
+        with Stopwatch(clock) as watch:
             for action in actions:
                 timestep = env.step(action)
                 space.encode(perceive(timestep))
@@ -62,9 +77,39 @@ def _perception_loop(
                     space.reset()
         best = min(best, watch.seconds)
         if episodes is not None:
-            physics = max(physics, replay_rate(env.physics, episodes, substeps, 1))
+            physics = max(physics, replay_rate(env.physics, episodes, substeps, 1, clock=clock))
+        if robot is not None:
+            seconds = _render_seconds(env.physics, robot, visited, clock)
+            frame = min(frame, seconds / len(visited))
     env.close()
-    return steps / best, (physics if episodes is not None else None)
+    return (
+        steps / best,
+        physics if episodes is not None else None,
+        1e3 * frame if robot is not None else None,
+    )
+
+
+def _visited_states(env, actions: np.ndarray) -> list[np.ndarray]:
+    """The physics state after each of ``actions``, rolled out from a reset."""
+    env.reset()
+    visited = []
+    for action in actions.tolist():
+        last = env.step(action).last()
+        visited.append(env.physics.get_state().copy())
+        if last:
+            env.reset()
+    return visited
+
+
+def _render_seconds(physics, robot, visited: list[np.ndarray], clock) -> float:
+    """Seconds ``robot`` takes to render the frames of ``visited`` (states set untimed)."""
+    watch = Stopwatch(clock)
+    for state in visited:
+        physics.set_state(state)
+        physics.forward()
+        with watch:
+            render(robot)
+    return watch.seconds
 
 
 def vision_extract_us(calls: int = 200, repeats: int = 3, seed: int = 0) -> float:
@@ -92,14 +137,25 @@ def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
 
     ``projected_over_physics`` divides the projected loop's rate by that of the physics of
     its own rollout, replayed between its repeats (``projected_loop_physics_steps_per_s``).
+    ``camera_over_limit`` divides the camera loop's rate by the most that physics and
+    rendering allow, ``camera_limit_steps_per_s``: a control step's physics (its rollout's,
+    replayed between its repeats) plus one robot frame (``camera_loop_render_ms``, timed
+    there too). What it lacks of 1 is vision, state and the observation around them.
     """
-    camera, _ = _perception_loop("camera", steps, repeats)
-    projected, physics = _perception_loop(
+    camera_rate, camera_physics, frame_ms = _perception_loop(
+        "camera", steps, max(repeats, 5), physics_too=True, clock=time.process_time
+    )
+    limit = 1.0 / (1.0 / camera_physics + frame_ms / 1e3)
+    projected, physics, _ = _perception_loop(
         "projected", loop_steps(steps), max(repeats, 5), physics_too=True
     )
     return {
         "vision_extract_us": vision_extract_us(repeats=repeats),
-        "camera_loop_steps_per_s": camera,
+        "camera_loop_steps_per_s": camera_rate,
+        "camera_loop_physics_steps_per_s": camera_physics,
+        "camera_loop_render_ms": frame_ms,
+        "camera_limit_steps_per_s": limit,
+        "camera_over_limit": camera_rate / limit,
         "projected_loop_steps_per_s": projected,
         "projected_loop_physics_steps_per_s": physics,
         "projected_over_physics": projected / physics,
