@@ -30,6 +30,7 @@ def _perception_loop(
     repeats: int,
     physics_too: bool = False,
     clock: Callable[[], float] = time.perf_counter,
+    raw_physics: bool = False,
 ) -> tuple[float, float | None, float | None]:
     """Steps/s of env step + percept + composite state encode, through one perception.
 
@@ -46,6 +47,8 @@ def _perception_loop(
             that the loop and what it rides on are timed on one environment under one
             machine load (a shared machine's load drifts over a benchmark's minute).
         clock: What everything is timed with (see :class:`Stopwatch`).
+        raw_physics: Replay with bare ``mj_step2`` + ``mj_step1`` calls rather than
+            dm_control's ``physics.step`` (see :func:`replay_rate`).
 
     Returns:
         The loop's best steps/s, the physics replay's and the camera's best milliseconds a
@@ -77,7 +80,8 @@ def _perception_loop(
                     space.reset()
         best = min(best, watch.seconds)
         if episodes is not None:
-            physics = max(physics, replay_rate(env.physics, episodes, substeps, 1, clock=clock))
+            rate = replay_rate(env.physics, episodes, substeps, 1, raw_physics, clock)
+            physics = max(physics, rate)
         if robot is not None:
             seconds = _render_seconds(env.physics, robot, visited, clock)
             frame = min(frame, seconds / len(visited))
@@ -138,12 +142,15 @@ def bench_perception(steps: int = 300, repeats: int = 3) -> dict:
     ``projected_over_physics`` divides the projected loop's rate by that of the physics of
     its own rollout, replayed between its repeats (``projected_loop_physics_steps_per_s``).
     ``camera_over_limit`` divides the camera loop's rate by the most that physics and
-    rendering allow, ``camera_limit_steps_per_s``: a control step's physics (its rollout's,
-    replayed between its repeats) plus one robot frame (``camera_loop_render_ms``, timed
-    there too). What it lacks of 1 is vision, state and the observation around them.
+    rendering allow, ``camera_limit_steps_per_s``: a control step's physics (its rollout's
+    controls replayed between its repeats with bare MuJoCo calls, the floor under any loop)
+    plus one robot frame (``camera_loop_render_ms``: the rollout's own frames, rendered
+    there too). What it lacks of 1 is vision, state and the observation around them. All
+    three are timed in the process's CPU time (llvmpipe's rasteriser thread included), which
+    a shared machine's load inflates less than the wall clock.
     """
     camera_rate, camera_physics, frame_ms = _perception_loop(
-        "camera", steps, max(repeats, 5), physics_too=True, clock=time.process_time
+        "camera", steps, max(repeats, 5), True, time.process_time, raw_physics=True
     )
     limit = 1.0 / (1.0 / camera_physics + frame_ms / 1e3)
     projected, physics, _ = _perception_loop(
