@@ -1,10 +1,15 @@
 """Colour vision: the robot-camera image -> HSV masks -> blob features (a :class:`Percept`).
 
 The task renders the robot camera unlit with fully emissive, flat materials
-(``mjcf/common/materials.xml``), so each object is one exact colour whatever its pose. A mask
-per object is one or two ``cv2.inRange`` calls on the HSV image; :func:`percept_from_masks`
-turns masks into blobs, and serves MuJoCo's segmentation masks through the very same code, so
-that tests can compare the two paths.
+(``mjcf/common/materials.xml``), so each object is one exact colour whatever its pose. An
+object's mask is its box in HSV space (one or two ``cv2.inRange`` boxes, :func:`masks`);
+:func:`percept_from_masks` turns masks into blobs, and serves MuJoCo's segmentation masks
+through the very same code, so that tests can compare the two paths.
+
+:func:`extract` and :func:`percept_from_masks` threshold and measure in one compiled call a
+frame (:mod:`modsoccer.perception._blobs`); :func:`blob_from_mask`, :func:`lines_from_mask`
+and :func:`reference_percept` are the OpenCV measurement they follow to the bit, kept as the
+reference tests hold them to.
 
 Image coordinates: pixels, x to the right, y down, origin at the top-left corner.
 """
@@ -19,6 +24,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from modsoccer.perception import _blobs
 from modsoccer.perception.percept import Blob, Lines, Percept
 
 OBJECTS: tuple[str, ...] = ("ball", "goal", "keeper", "lines")
@@ -131,6 +137,37 @@ def check_image(image: np.ndarray) -> None:
 def _bounds(settings: VisionSettings) -> dict[str, tuple[tuple[np.ndarray, np.ndarray], ...]]:
     """``cv2.inRange`` bounds per object, built once per settings (they are frozen)."""
     return {name: rng.bounds() for name, rng in settings.ranges().items()}
+
+
+@functools.lru_cache(maxsize=16)
+def _tables(settings: VisionSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled path's colour tables and settings row, built once per settings."""
+    bounds = _bounds(settings)
+    tables = _blobs.tables([bounds[name] for name in OBJECTS])
+    limits = _blobs.settings_table(
+        settings.min_component_area, settings.min_blob_area, settings.edge_columns
+    )
+    return tables, limits
+
+
+@functools.lru_cache(maxsize=8)
+def _scratch(objects: int, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    # Kept between frames: only the compiled call, which holds the GIL, touches it.
+    return _blobs.scratch(objects, height, width)
+
+
+def _percept(result: np.ndarray, names, width: int, height: int) -> Percept:
+    """A :class:`Percept` from the compiled call's rows, one per name (see ``_blobs``)."""
+    found = {}
+    for name, row in zip(names, result.tolist(), strict=True):
+        if not row[0]:
+            continue
+        bbox = (int(row[6]), int(row[7]), int(row[8]), int(row[9]))
+        if name == "lines":
+            found[name] = Lines(row[3], bbox, (int(row[10]), int(row[11]), int(row[12])))
+        else:
+            found[name] = Blob(row[1], row[2], row[3], bbox, row[4], row[5])
+    return Percept(width=width, height=height, **found)
 
 
 def _masks_u8(image: np.ndarray, settings: VisionSettings) -> dict[str, np.ndarray]:
@@ -306,6 +343,28 @@ def percept_from_masks(
     unknown = sorted(set(object_masks) - set(OBJECTS))
     if unknown:
         raise ValueError(f"unknown mask name(s) {unknown}: expected some of {list(OBJECTS)}")
+    names = [name for name in OBJECTS if name in object_masks]
+    if not names:
+        return Percept(width=width, height=height)
+    stack = np.stack([_as_u8(object_masks[name], width, height, name) for name in names])
+    work, feat = _scratch(len(names), height, width)
+    result = np.empty((len(names), _blobs.ROW))
+    _blobs.measure_masks(stack, _tables(settings)[1], work, feat, result)
+    return _percept(result, names, width, height)
+
+
+def reference_percept(
+    object_masks: Mapping[str, np.ndarray],
+    width: int,
+    height: int,
+    settings: VisionSettings = DEFAULT,
+) -> Percept:
+    """:func:`percept_from_masks` measured by OpenCV (:func:`blob_from_mask`,
+    :func:`lines_from_mask`): the reference the compiled measurement equals, field for field.
+    """
+    unknown = sorted(set(object_masks) - set(OBJECTS))
+    if unknown:
+        raise ValueError(f"unknown mask name(s) {unknown}: expected some of {list(OBJECTS)}")
     u8 = {name: _as_u8(m, width, height, name) for name, m in object_masks.items()}
     blobs = {name: blob_from_mask(u8[name], settings) for name in BLOB_OBJECTS if name in u8}
     lines = lines_from_mask(u8["lines"], settings) if "lines" in u8 else None
@@ -326,8 +385,21 @@ def extract(image: np.ndarray, settings: VisionSettings = DEFAULT) -> Percept:
         ValueError: The image is not (H, W, 3) uint8.
 
     """
+    check_image(image)
+    height, width = image.shape[:2]
+    tables, limits = _tables(settings)
+    work, feat = _scratch(len(OBJECTS), height, width)
+    result = np.empty((len(OBJECTS), _blobs.ROW))
+    _blobs.measure_rgb(image, tables, limits, work, feat, result)
+    return _percept(result, OBJECTS, width, height)
+
+
+def reference_extract(image: np.ndarray, settings: VisionSettings = DEFAULT) -> Percept:
+    """:func:`extract` through ``cv2.inRange`` masks and OpenCV's measurement
+    (:func:`reference_percept`): the reference it equals.
+    """
     object_masks = _masks_u8(image, settings)
-    return percept_from_masks(object_masks, image.shape[1], image.shape[0], settings)
+    return reference_percept(object_masks, image.shape[1], image.shape[0], settings)
 
 
 # ------------------------------------------------------------------------------- overlay
