@@ -14,8 +14,10 @@ the same pieces, noise and edge heights, with sums in OpenCV's order, so that ev
 equals the OpenCV measurement (:func:`~modsoccer.perception.vision.blob_from_mask`) to the bit
 (tests compare the two on rendered and perturbed frames).
 
-A frame's result is one float row per object, :data:`ROW` numbers: whether it is seen, then
-``cx, cy, area, left height, right height, x, y, w, h`` and the lowest row in each image third.
+A frame's result is a float row per object, :data:`FLOATS` numbers (whether it is seen, then
+``cx, cy, area, left height, right height``), and an int row, :data:`INTS` numbers (its box
+``x, y, w, h`` and the lowest row in each image third), ints so that Python needs no
+conversion.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from modsoccer.perception._kernels import (
     _run_room,
 )
 
-ROW = 13  # numbers a result row holds (see the module's docstring)
+FLOATS, INTS = 6, 7  # numbers of a result's float and int rows (see the module's docstring)
 # The kernel's settings, where ``_pieces`` reads them (the projected path's settings table).
 SETTINGS = 5
 _MIN_COMPONENT, _MIN_BLOB, _EDGE_COLUMNS = 2, 3, 4
@@ -150,28 +152,29 @@ def _edge(work, counts, cap, r, c, code, before, objects):
 
 
 @numba.njit(cache=True)
-def _finish(objects, height, width, cap, box, counts, settings, work, feat, result):
-    """Measure each object's runs (``_pieces``) into its ``result`` row of :data:`ROW`."""
+def _finish(objects, height, width, cap, box, counts, settings, work, feat, result, ints):
+    """Measure each object's runs (``_pieces``) into its ``result`` and ``ints`` rows."""
     for o in range(objects):
         work[o, 8 * cap + height] = counts[o]
         out = feat[o]
         out[O_SEEN] = 0.0
         _pieces(counts[o], box, height, width, settings, work[o], out)
-        row = result[o]
+        row, whole = result[o], ints[o]
         row[0] = out[O_SEEN]
         if out[O_SEEN] == 0.0:
             continue
         row[1], row[2], row[3] = out[O_CX], out[O_CY], out[O_AREA]
-        row[4], row[5], row[6], row[7] = out[O_LEFT], out[O_RIGHT], out[O_X], out[O_Y]
-        row[8], row[9] = out[O_W], out[O_H]
+        row[4], row[5] = out[O_LEFT], out[O_RIGHT]
+        whole[0], whole[1] = int(out[O_X]), int(out[O_Y])
+        whole[2], whole[3] = int(out[O_W]), int(out[O_H])
         for t in range(3):
-            row[10 + t] = out[O_LOW + t]
+            whole[4 + t] = int(out[O_LOW + t])
 
 
 @numba.njit(cache=True)
-def measure_rgb(image, tab, settings, work, feat, result):
+def measure_rgb(image, tab, settings, work, feat, result, ints):
     """Convert an (H, W, 3) uint8 RGB frame to HSV, threshold it by ``tab`` (:func:`tables`)
-    and measure each object's blob into ``result`` (objects x :data:`ROW`).
+    and measure each object's blob into ``result`` and ``ints``.
 
     Args:
         image: The frame.
@@ -179,7 +182,8 @@ def measure_rgb(image, tab, settings, work, feat, result):
         settings: :func:`settings_table`.
         work: :func:`scratch` for ``result``'s objects and the frame's size.
         feat: Likewise.
-        result: The rows written.
+        result: (objects, :data:`FLOATS`) float64, written.
+        ints: (objects, :data:`INTS`) int64, written.
     """
     height, width = image.shape[0], image.shape[1]
     objects = result.shape[0]
@@ -207,13 +211,13 @@ def measure_rgb(image, tab, settings, work, feat, result):
                 before = bits
         if before:
             _edge(work, counts, cap, r, width, 0, before, objects)
-    _finish(objects, height, width, cap, box, counts, settings, work, feat, result)
+    _finish(objects, height, width, cap, box, counts, settings, work, feat, result, ints)
 
 
 @numba.njit(cache=True)
-def measure_masks(masks, settings, work, feat, result):
+def measure_masks(masks, settings, work, feat, result, ints):
     """Measure each of (objects, H, W) uint8 masks (nonzero: the object) into ``result``,
-    as :func:`measure_rgb` measures its thresholds (``work`` and ``feat`` as there).
+    and ``ints``, as :func:`measure_rgb` measures its thresholds (the others as there).
     """
     objects, height, width = masks.shape
     box = np.array([0, height - 1, 0, width - 1])
@@ -233,4 +237,4 @@ def measure_masks(masks, settings, work, feat, result):
                 before = bits
         if before:
             _edge(work, counts, cap, r, width, 0, before, objects)
-    _finish(objects, height, width, cap, box, counts, settings, work, feat, result)
+    _finish(objects, height, width, cap, box, counts, settings, work, feat, result, ints)

@@ -32,6 +32,7 @@ OBJECTS: tuple[str, ...] = ("ball", "goal", "keeper", "lines")
 
 BLOB_OBJECTS: tuple[str, ...] = ("ball", "goal", "keeper")
 """The objects that become :class:`Blob` s (the lines become :class:`Lines`)."""
+_BLOB_INDEX = {name: i for i, name in enumerate(BLOB_OBJECTS)}
 
 
 @dataclass(frozen=True)
@@ -156,18 +157,17 @@ def _scratch(objects: int, height: int, width: int) -> tuple[np.ndarray, np.ndar
     return _blobs.scratch(objects, height, width)
 
 
-def _percept(result: np.ndarray, names, width: int, height: int) -> Percept:
+def _percept(result: np.ndarray, ints: np.ndarray, names, width: int, height: int) -> Percept:
     """A :class:`Percept` from the compiled call's rows, one per name (see ``_blobs``)."""
-    found = {}
-    for name, row in zip(names, result.tolist(), strict=True):
-        if not row[0]:
+    found = [None, None, None, None]  # as OBJECTS
+    for name, f, b in zip(names, result.tolist(), ints.tolist(), strict=True):
+        if not f[0]:
             continue
-        bbox = (int(row[6]), int(row[7]), int(row[8]), int(row[9]))
         if name == "lines":
-            found[name] = Lines(row[3], bbox, (int(row[10]), int(row[11]), int(row[12])))
+            found[3] = Lines(f[3], (b[0], b[1], b[2], b[3]), (b[4], b[5], b[6]))
         else:
-            found[name] = Blob(row[1], row[2], row[3], bbox, row[4], row[5])
-    return Percept(width=width, height=height, **found)
+            found[_BLOB_INDEX[name]] = Blob(f[1], f[2], f[3], (b[0], b[1], b[2], b[3]), f[4], f[5])
+    return Percept(width, height, *found)
 
 
 def _masks_u8(image: np.ndarray, settings: VisionSettings) -> dict[str, np.ndarray]:
@@ -348,9 +348,10 @@ def percept_from_masks(
         return Percept(width=width, height=height)
     stack = np.stack([_as_u8(object_masks[name], width, height, name) for name in names])
     work, feat = _scratch(len(names), height, width)
-    result = np.empty((len(names), _blobs.ROW))
-    _blobs.measure_masks(stack, _tables(settings)[1], work, feat, result)
-    return _percept(result, names, width, height)
+    result = np.empty((len(names), _blobs.FLOATS))
+    ints = np.empty((len(names), _blobs.INTS), np.int64)
+    _blobs.measure_masks(stack, _tables(settings)[1], work, feat, result, ints)
+    return _percept(result, ints, names, width, height)
 
 
 def reference_percept(
@@ -389,9 +390,10 @@ def extract(image: np.ndarray, settings: VisionSettings = DEFAULT) -> Percept:
     height, width = image.shape[:2]
     tables, limits = _tables(settings)
     work, feat = _scratch(len(OBJECTS), height, width)
-    result = np.empty((len(OBJECTS), _blobs.ROW))
-    _blobs.measure_rgb(image, tables, limits, work, feat, result)
-    return _percept(result, OBJECTS, width, height)
+    result = np.empty((len(OBJECTS), _blobs.FLOATS))
+    ints = np.empty((len(OBJECTS), _blobs.INTS), np.int64)
+    _blobs.measure_rgb(image, tables, limits, work, feat, result, ints)
+    return _percept(result, ints, OBJECTS, width, height)
 
 
 def reference_extract(image: np.ndarray, settings: VisionSettings = DEFAULT) -> Percept:
