@@ -28,8 +28,8 @@ def shade(scene, emission: float, ambient: float, diffuse: float) -> None:
     The materials are fully emissive (for the robot camera's flat colours); turning emission
     down and the lights up gives them MuJoCo's shading, faces away from the sun darker.
     """
-    for i in range(scene.ngeom):
-        scene.geoms[i].emission = emission
+    for geom in scene.geoms:  # one access: each builds the tuple of every geom slot
+        geom.emission = emission
     for i in range(scene.nlight):
         light = scene.lights[i]
         if light.headlight:

@@ -95,8 +95,11 @@ def sensor(image: np.ndarray, draw: Draw, rng: np.random.Generator) -> np.ndarra
         out = np.clip(f + 0.5, 0, 255).astype(np.uint8)
     quality = draw.get("jpeg")
     if quality is not None:
-        ok, data = cv2.imencode(".jpg", out[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, round(quality)])
-        out = np.ascontiguousarray(cv2.imdecode(data, cv2.IMREAD_COLOR)[..., ::-1])
+        # Channels swapped by cvtColor, not by a reversed view: the codec copies a strided
+        # view slowly (the same bytes either way).
+        bgr = cv2.cvtColor(out, cv2.COLOR_RGB2BGR)
+        ok, data = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, round(quality)])
+        out = cv2.imdecode(data, cv2.IMREAD_COLOR_RGB)
     return out
 
 
@@ -220,8 +223,7 @@ class RealityGap:
         else:
             scene.ptr.nlight = 0
         if self._paint:
-            for i in range(scene.ngeom):
-                geom = scene.geoms[i]
+            for geom in scene.geoms:  # one access: each builds the tuple of every geom slot
                 paint = self._paint.get(int(geom.matid))
                 if paint is not None:
                     geom.rgba[:] = paint
