@@ -334,3 +334,20 @@ def test_a_diverging_evaluation_is_reported_and_the_others_go_on(tmp_path, monke
     assert len(result["runs"]["lab"]["modular"]) == 1
     (failed,) = result["failed"]
     assert failed["folder"].endswith("seed0/modular") and "BADQVEL" in failed["error"]
+
+
+def test_evaluations_in_worker_processes_come_back_in_order(tmp_path):
+    """With workers, each evaluation runs in a process of its own; one that fails (here: no
+    coordinator in its folder) is reported in the sequential order, and the others go on."""
+    for seed in (0, 1):
+        folder = tmp_path / f"seed{seed}" / "modular"
+        folder.mkdir(parents=True)
+        (folder / "evaluation.json").write_text("{}")
+    result = reality_gap.evaluate_methods(tmp_path, ["lab"], 2, workers=2)
+    assert result["runs"] == {"lab": {}}
+    assert [f["folder"] for f in result["failed"]] == [
+        str(tmp_path / "seed0" / "modular"),
+        str(tmp_path / "seed1" / "modular"),
+    ]
+    with pytest.raises(UsageError, match="--workers"):
+        reality_gap.evaluate_methods(tmp_path, ["lab"], 2, workers=0)

@@ -19,6 +19,7 @@ method's share of its clean figures gets a paired bootstrap interval.
 from __future__ import annotations
 
 import json
+import os
 from collections import deque
 from pathlib import Path
 
@@ -31,6 +32,8 @@ from modsoccer.control.scripted import mixed_policy
 from modsoccer.coordination.learner import Evaluator
 from modsoccer.coordination.runs import EVALUATION, load_coordinator, read_result
 from modsoccer.errors import UsageError
+from modsoccer.experiments.job import Job, Outcome
+from modsoccer.experiments.runner import run_jobs
 from modsoccer.experiments.statistics import RESAMPLES, SEED, STATISTICS, Episodes
 from modsoccer.io.atomic import write_json
 from modsoccer.perception import adaptive, profiles, reality
@@ -165,6 +168,17 @@ def paired_ratio(
     return mean(other) / mean(clean), float(low), float(high)
 
 
+def evaluate_job(folder: str, world: str, episodes: int, vision: str = "fixed") -> dict:
+    """One coordinator under one profile, a job of :func:`evaluate_methods`: ``{"metrics":
+    ...}``, or ``{"failed": message}`` where a world draw made the physics diverge (one the
+    simulation cannot hold, docs/decisions.md: reported, and the others still measured).
+    """
+    try:
+        return {"metrics": evaluate_folder(Path(folder), world, episodes, vision)}
+    except PhysicsError as error:
+        return {"failed": str(error)}
+
+
 def evaluate_methods(
     experiment: str | Path,
     worlds: list[str],
@@ -172,33 +186,69 @@ def evaluate_methods(
     vision: str = "fixed",
     methods: tuple[str, ...] | None = None,
     progress=None,
+    workers: int = 1,
 ) -> dict:
     """Every finished coordinator of ``experiment`` under each profile of ``worlds``, with the
     camera, on the first ``episodes`` of its held-out episodes.
 
+    Each (profile, coordinator) is seeded by its own held-out episodes, so ``workers``
+    processes give the sequential results, in the same order.
+
+    Args:
+        experiment: A ``modsoccer reproduce`` folder.
+        worlds: Profile specs.
+        episodes: Held-out episodes a coordinator.
+        vision: ``fixed`` or ``adaptive``.
+        methods: The methods to evaluate; ``None``: all.
+        progress: ``(world, folder, metrics)`` called as each evaluation ends.
+        workers: Evaluations at once, each in a process of its own; 1 runs them here.
+
     Returns:
         ``{"episodes", "vision", "worlds", "runs": {world: {method: [per-run metrics]}}}``,
         each run's metrics as :func:`~modsoccer.behaviours.evaluation.evaluate_policy` gives
-        them (with ``per_episode``).
+        them (with ``per_episode``), and ``failed`` (world, folder, error) where one failed.
     """
     if episodes < 1:
         raise UsageError(f"--episodes must be positive, got {episodes}")
+    if workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {workers}")
     worlds = [profiles.canonical(w) for w in worlds]
     folders = method_folders(experiment, methods)
+    tasks = [(world, folder) for world in worlds for folder in folders]
+    done: dict[tuple[str, Path], dict] = {}
+
+    def finish(world: str, folder: Path, result: dict) -> None:
+        done[world, folder] = result
+        if progress is not None and "metrics" in result:
+            progress(world, folder, result["metrics"])
+
+    if workers == 1:
+        for world, folder in tasks:
+            finish(world, folder, evaluate_job(str(folder), world, episodes, vision))
+    else:
+        jobs = {
+            f"{world} {folder}": Job(
+                f"{world} {folder}",
+                "modsoccer.experiments.reality_gap:evaluate_job",
+                {"folder": str(folder), "world": world, "episodes": episodes, "vision": vision},
+            )
+            for world, folder in tasks
+        }
+        by_name = {name: task for name, task in zip(jobs, tasks, strict=True)}
+
+        def collected(outcome: Outcome) -> None:
+            result = outcome.summary if outcome.ok else {"failed": outcome.error}
+            finish(*by_name[outcome.name], result)
+
+        run_jobs(list(jobs.values()), workers, progress=False, on_done=collected)
     runs: dict = {w: {} for w in worlds}
     failed = []
-    for world in worlds:
-        for folder in folders:
-            try:
-                metrics = evaluate_folder(folder, world, episodes, vision)
-            except PhysicsError as error:
-                # A world draw the simulation cannot hold (docs/decisions.md): reported, and
-                # the other coordinators still measured.
-                failed.append({"world": world, "folder": str(folder), "error": str(error)})
-                continue
-            runs[world].setdefault(folder.name, []).append(metrics)
-            if progress is not None:
-                progress(world, folder, metrics)
+    for world, folder in tasks:  # in the sequential order, whatever order they ended in
+        result = done[world, folder]
+        if "failed" in result:
+            failed.append({"world": world, "folder": str(folder), "error": result["failed"]})
+        else:
+            runs[world].setdefault(folder.name, []).append(result["metrics"])
     out = {"episodes": episodes, "vision": vision, "worlds": worlds, "runs": runs}
     return out | ({"failed": failed} if failed else {})
 
@@ -312,6 +362,9 @@ def add_parser(subparsers) -> None:
         default=None,
         help="table: a gap methods result (JSON) or a reproduce folder; repeat",
     )
+    p.add_argument(
+        "--workers", type=int, default=None, help="methods: processes (default: all cores)"
+    )
     p.add_argument("--out", default=None, help="write the result as JSON here")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=run)
@@ -346,6 +399,7 @@ def run(args) -> int:
             args.vision,
             methods,
             progress=None if args.json else _progress,
+            workers=args.workers or os.cpu_count() or 1,
         )
         result["rows"] = drops(result["runs"])
         if not args.json:
