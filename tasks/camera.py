@@ -28,7 +28,7 @@ def shade(scene, emission: float, ambient: float, diffuse: float) -> None:
     The materials are fully emissive (for the robot camera's flat colours); turning emission
     down and the lights up gives them MuJoCo's shading, faces away from the sun darker.
     """
-    for geom in scene.geoms:  # one access: each builds the tuple of every geom slot
+    for geom in scene.geoms[: scene.ngeom]:  # one access: each builds every slot's tuple
         geom.emission = emission
     for i in range(scene.nlight):
         light = scene.lights[i]

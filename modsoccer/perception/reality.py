@@ -223,7 +223,7 @@ class RealityGap:
         else:
             scene.ptr.nlight = 0
         if self._paint:
-            for geom in scene.geoms:  # one access: each builds the tuple of every geom slot
+            for geom in scene.geoms[: scene.ngeom]:  # one access: each builds every slot's tuple
                 paint = self._paint.get(int(geom.matid))
                 if paint is not None:
                     geom.rgba[:] = paint
