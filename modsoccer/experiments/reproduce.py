@@ -164,20 +164,31 @@ def record_settings(settings: ReproduceSettings, out: Path, workers: int) -> Non
     previous = out / "settings.json"
     if previous.is_file():
         stored = json.loads(previous.read_text()).get("settings")
-        if stored is not None:  # an experiment from before --methods ran the paper's six
-            stored.setdefault("methods", list(METHODS))
-            stored.setdefault("eval_world", "clean")  # and before issue 24's profiles
-            stored.setdefault("eval_vision", "fixed")
-            # One from before the baselines (issue 23): they change none of its runs.
-            current = json.loads(json.dumps(record["settings"]))
-            for key in ("baselines", "baseline_methods", "baseline"):
-                stored.setdefault(key, current[key])
-        if stored is not None and stored != json.loads(json.dumps(record["settings"])):
+        current = json.loads(json.dumps(record["settings"]))
+        if stored is not None and stored_settings(stored, current) != current:
             raise UsageError(
                 f"{out} holds an experiment of other settings: use another --out, or the same "
                 "preset and options"
             )
     write_json(previous, record)
+
+
+def stored_settings(stored: dict, current: dict) -> dict:
+    """An experiment's stored settings (JSON) with the fields added since it was run filled
+    in as they were then, so that it compares equal to the same settings today.
+
+    Args:
+        stored: The settings an experiment recorded.
+        current: Today's settings (JSON), for the fields whose value then changes no run.
+    """
+    stored = dict(stored)
+    stored.setdefault("methods", list(METHODS))  # before --methods: the paper's six
+    stored.setdefault("eval_world", "clean")  # before issue 24's profiles
+    stored.setdefault("eval_vision", "fixed")
+    # Before the baselines (issue 23): they change none of its runs.
+    for key in ("baselines", "baseline_methods", "baseline"):
+        stored.setdefault(key, current[key])
+    return stored
 
 
 def add_parser(subparsers) -> None:

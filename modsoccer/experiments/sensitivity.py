@@ -37,7 +37,7 @@ from modsoccer.errors import UsageError
 from modsoccer.experiments import report
 from modsoccer.experiments.calibrate import AVOIDER_RECIPE
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
-from modsoccer.experiments.reproduce import plan, record_settings
+from modsoccer.experiments.reproduce import plan, record_settings, stored_settings
 from modsoccer.experiments.runner import Job, run_jobs
 from modsoccer.experiments.statistics import (
     Episodes,
@@ -243,8 +243,11 @@ def sensitivity(
         "view_ranges": list(view_ranges),
     }
     path = out / "sensitivity.json"
-    if path.is_file() and json.loads(path.read_text()) != json.loads(json.dumps(record)):
-        raise UsageError(f"{out} holds another grid: use another --out")
+    if path.is_file():
+        stored, current = json.loads(path.read_text()), json.loads(json.dumps(record))
+        stored["base"] = stored_settings(stored["base"], current["base"])
+        if stored != current:
+            raise UsageError(f"{out} holds another grid: use another --out")
     write_json(path, record)
     cells = [(s, v, cell_settings(base, s, v)) for s in speeds for v in view_ranges]
     jobs = []
