@@ -272,7 +272,9 @@ def add_parser(subparsers) -> None:
         help="a reality-gap profile: clean (default), lab, harsh, then name=low:high changes "
         "(modsoccer gap profiles lists them); with the camera: projected has no image",
     )
-    p.add_argument("--vision", default="fixed", help="fixed or adaptive colour thresholds")
+    p.add_argument(
+        "--vision", default="fixed", help="fixed, adaptive or calibrated colour thresholds"
+    )
     p.add_argument(
         "--which",
         default="last",

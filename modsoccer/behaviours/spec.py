@@ -142,7 +142,7 @@ def module_env(
             ``{"shooting": "ball_goal"}``.
         world: Changes to the task's settings (a run's ``world``).
         profile: A reality-gap profile (:mod:`modsoccer.perception.profiles`).
-        vision: ``fixed`` or ``adaptive`` colour thresholds (camera perception).
+        vision: ``fixed``, ``adaptive`` or ``calibrated`` colour thresholds (camera perception).
 
     Returns:
         A :class:`modsoccer.control.macro.MacroEnv` with a fresh state space.

@@ -87,8 +87,9 @@ class ReproduceSettings:
             (:mod:`modsoccer.perception.profiles`): ``clean`` (the default) or, e.g., ``lab``
             or ``harsh``. Learning stays in the clean world (as the preset says); a profile
             other than clean evaluates with the camera (the projected path renders no image).
-        eval_vision: The colour extraction of those evaluations: ``fixed`` or ``adaptive``
-            (:mod:`modsoccer.perception.adaptive`; not ``fixed``: with the camera).
+        eval_vision: The colour extraction of those evaluations: ``fixed``, ``adaptive`` or
+            ``calibrated`` (:mod:`modsoccer.perception.adaptive`; not ``fixed``: with the
+            camera).
     """
 
     name: str = "custom"

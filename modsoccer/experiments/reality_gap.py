@@ -72,7 +72,7 @@ def agreement(
     for seed in seeds:
         env = modsoccer.load("shoot_avoid", seed=seed)
         gap = reality.attach(env, prof)
-        perceive = adaptive.perceiver(vision)
+        perceive = adaptive.perceiver(vision, env)
         projector = Projector(env)
         policy = mixed_policy(np.random.default_rng(seed), chase_share)
         for _ in range(episodes):
@@ -198,7 +198,7 @@ def evaluate_methods(
         experiment: A ``modsoccer reproduce`` folder.
         worlds: Profile specs.
         episodes: Held-out episodes a coordinator.
-        vision: ``fixed`` or ``adaptive``.
+        vision: ``fixed``, ``adaptive`` or ``calibrated``.
         methods: The methods to evaluate; ``None``: all.
         progress: ``(world, folder, metrics)`` called as each evaluation ends.
         workers: Evaluations at once, each in a process of its own; 1 runs them here.
@@ -347,7 +347,11 @@ def add_parser(subparsers) -> None:
         help="a world profile (clean, lab, harsh, then name=low:high changes); repeat for "
         "several (methods: add clean for the shares)",
     )
-    p.add_argument("--vision", default="fixed", help="fixed or adaptive thresholds")
+    p.add_argument(
+        "--vision",
+        default="fixed",
+        help="fixed, adaptive, or calibrated (per episode, from its first labelled frames)",
+    )
     p.add_argument("--experiment", help="methods: a modsoccer reproduce folder")
     p.add_argument("--methods", default=None, help="methods: names separated by commas")
     p.add_argument("--episodes", type=int, default=None, help="episodes (a run, or a seed)")

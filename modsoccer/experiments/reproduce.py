@@ -215,7 +215,9 @@ def add_parser(subparsers) -> None:
         "name=low:high changes): learned clean, evaluated with the camera (default: preset's)",
     )
     p.add_argument(
-        "--vision", default=None, help="fixed or adaptive colour thresholds in the evaluations"
+        "--vision",
+        default=None,
+        help="fixed, adaptive or calibrated colour thresholds in the evaluations",
     )
     p.add_argument(
         "--baselines",

@@ -18,9 +18,21 @@ statistics, as a robot team retunes its colour tables to the hall's light:
 
 It needs no calibration frame and no privileged information; its constants were chosen with
 ``modsoccer gap agreement`` (docs/decisions.md, "The reality gap (issue 24)").
+
+``calibrated`` (:class:`Calibrated`) is what a robot team does with its colour tool at the
+start of a match: the first :data:`CALIBRATION_FRAMES` frames of each episode come with a
+human's labels of which pixel is which object (here MuJoCo's segmentation render of the robot
+camera as mounted that episode, :func:`calibrated_perceiver`), and each coloured object's HSV
+box (its hue window within :data:`HUE_SLACK` of adaptive's, its saturation and value floors) is
+fitted to them by intersection over union (:func:`fit_range`), on the gain-corrected frames.
+After those frames it reads the image alone, with the episode's fitted boxes; an object the
+labelled frames did not show (fewer than :data:`MIN_LABELLED` pixels) keeps adaptive's two
+passes, and the lines keep adaptive's thresholds.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import cv2
 import numpy as np
@@ -29,8 +41,9 @@ from modsoccer.errors import UsageError
 from modsoccer.perception import vision
 from modsoccer.perception.percept import Percept
 from modsoccer.perception.vision import ColourRange, VisionSettings
+from modsoccer.tasks.camera import camera, render, segmentation_masks
 
-VISIONS = ("fixed", "adaptive")
+VISIONS = ("fixed", "adaptive", "calibrated")
 
 CARPET_VALUE = 166  # the carpet's value (V) in the clean world (vision.VisionSettings)
 _CARPET = ColourRange((40, 85), (80, 255), (30, 255))  # the carpet, under any profile's shift
@@ -64,15 +77,23 @@ def carpet_gain(hsv: np.ndarray) -> float:
     return float(np.median(v)) / CARPET_VALUE
 
 
-def adaptive_masks(image: np.ndarray, settings: VisionSettings = ADAPTIVE) -> dict:
-    """uint8 (0/255) masks per object of :data:`vision.OBJECTS`, thresholds adapted to the
-    frame (see the module's docstring).
-    """
+def corrected_hsv(image: np.ndarray) -> np.ndarray:
+    """The frame in HSV, its value divided by the carpet's gain (:func:`carpet_gain`)."""
     vision.check_image(image)
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
     gain = carpet_gain(hsv)
     if abs(gain - 1.0) > 0.02:
         hsv[..., 2] = np.clip(hsv[..., 2] / gain, 0, 255).astype(np.uint8)
+    return hsv
+
+
+def adaptive_masks(
+    image: np.ndarray, settings: VisionSettings = ADAPTIVE, hsv: np.ndarray | None = None
+) -> dict:
+    """uint8 (0/255) masks per object of :data:`vision.OBJECTS`, thresholds adapted to the
+    frame (see the module's docstring); ``hsv``: the frame's :func:`corrected_hsv`, if known.
+    """
+    hsv = corrected_hsv(image) if hsv is None else hsv
     out = {}
     for name, rng in settings.ranges().items():
         mask = _in_range(hsv, rng)
@@ -105,18 +126,200 @@ def extract_adaptive(image: np.ndarray, settings: VisionSettings = ADAPTIVE) -> 
     return vision.percept_from_masks(masks, image.shape[1], image.shape[0], settings)
 
 
+# ------------------------------------------------------------------------------- calibrated
+CALIBRATION_FRAMES = 5  # measured against 1, 3 and 10 (docs/decisions.md)
+HUE_SLACK = 4  # hue bounds fitted within this of adaptive's (8 and 16 fitted the labels' noise)
+FLOOR_SHARE = 0.5  # floors never below this share of adaptive's loose ones (0: the keeper's
+# saturation floor fell to 0 when no whitish pixel of its hue was labelled, and a line's
+# blurred edge became a keeper)
+MIN_LABELLED = 20  # labelled pixels an object needs over the calibration frames to be fitted
+CALIBRATED = ("ball", "goal", "keeper")
+_Q = 4  # saturation and value floors are fitted in steps of this
+
+
+def fit_range(
+    hsvs: list[np.ndarray],
+    labels: list[np.ndarray],
+    base: ColourRange,
+    hue_slack: int = HUE_SLACK,
+    floor_share: float = FLOOR_SHARE,
+) -> ColourRange | None:
+    """The HSV box that best separates labelled pixels from the rest, by intersection over
+    union pooled over the frames: hue bounds within ``hue_slack`` of ``base``'s (steps of 2),
+    saturation and value floors (ceilings 255) no lower than ``floor_share`` of ``base``'s.
+
+    Args:
+        hsvs: (H, W, 3) uint8 HSV frames (:func:`corrected_hsv`).
+        labels: (H, W) bool masks of the object in those frames.
+        base: The box to start from (adaptive's).
+        hue_slack: How far each hue bound may move.
+        floor_share: The lowest floors, as shares of ``base``'s.
+
+    Returns:
+        The fitted box, or ``None`` where fewer than :data:`MIN_LABELLED` pixels are labelled.
+    """
+    (h0, h1), bins = base.hue, 256 // _Q
+    width = (h1 - h0) % 180
+    # Hues turned so that the window is contiguous round 90 (the ball's red wraps round 0).
+    shift = round(90 - (h0 + width / 2))
+    cells = 180 * bins * bins
+    pos, neg = np.zeros(cells), np.zeros(cells)
+    for hsv, label in zip(hsvs, labels, strict=True):
+        h = (hsv[..., 0].astype(np.int64) + shift) % 180
+        index = (h * bins + hsv[..., 1] // _Q) * bins + hsv[..., 2] // _Q
+        pos += np.bincount(index[label], minlength=cells)
+        neg += np.bincount(index[~label], minlength=cells)
+    total = pos.sum()
+    if total < MIN_LABELLED:
+        return None
+    # Cumulative over hue, then floors: the pixels of each window above each pair of floors.
+    cum = [
+        np.concatenate([np.zeros((1, bins, bins)), a.reshape(180, bins, bins).cumsum(0)])
+        for a in (pos, neg)
+    ]
+    s_min, v_min = int(floor_share * base.sat[0]) // _Q, int(floor_share * base.val[0]) // _Q
+    lo0, hi0 = round(90 - width / 2), round(90 + width / 2)
+    best, box = -1.0, None
+    for lo in range(lo0 - hue_slack, lo0 + hue_slack + 1, 2):
+        for hi in range(hi0 - hue_slack, hi0 + hue_slack + 1, 2):
+            tp, fp = ((c[hi + 1] - c[lo])[::-1, ::-1].cumsum(0).cumsum(1)[::-1, ::-1] for c in cum)
+            iou = tp / (total + fp)
+            iou[:s_min], iou[:, :v_min] = -1.0, -1.0
+            i = int(np.argmax(iou))
+            if iou.flat[i] > best:
+                fs, fv = np.unravel_index(i, iou.shape)
+                best, box = iou.flat[i], (lo, hi, int(fs) * _Q, int(fv) * _Q)
+    lo, hi, fs, fv = box
+    return ColourRange(((lo - shift) % 180, (hi - shift) % 180), (fs, 255), (fv, 255))
+
+
+class Calibrated:
+    """Vision calibrated per episode from labelled frames (see the module's docstring).
+
+    Call :meth:`reset` as each episode starts, :meth:`calibrate` with each of its first
+    :attr:`frames` frames and their labels, and the instance on every frame (the labelled
+    ones included: until the boxes are fitted, it reads as adaptive vision does).
+
+    Args:
+        frames: Labelled frames an episode.
+        settings: Adaptive's thresholds: the boxes' start and the fallback.
+
+    Attributes:
+        ranges: The episode's fitted box per object (``None``: not fitted, adaptive's passes).
+    """
+
+    def __init__(self, frames: int = CALIBRATION_FRAMES, settings: VisionSettings = ADAPTIVE):
+        self.frames = frames
+        self.settings = settings
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the episode's calibration."""
+        self._labelled: list[tuple[np.ndarray, dict]] = []
+        self.ranges: dict[str, ColourRange | None] | None = None
+
+    @property
+    def calibrating(self) -> bool:
+        """Whether it still takes labelled frames this episode."""
+        return self.ranges is None
+
+    def calibrate(self, image: np.ndarray, labels: dict[str, np.ndarray]) -> None:
+        """Take one labelled frame (``labels``: object -> (H, W) bool mask); the boxes are
+        fitted when the episode's :attr:`frames` have come.
+        """
+        if not self.calibrating:
+            return
+        self._labelled.append((corrected_hsv(image), labels))
+        if len(self._labelled) < self.frames:
+            return
+        hsvs = [h for h, _ in self._labelled]
+        self.ranges = {
+            name: fit_range(
+                hsvs, [lab[name] for _, lab in self._labelled], getattr(self.settings, name)
+            )
+            for name in CALIBRATED
+        }
+        self._labelled = []
+
+    def masks(self, image: np.ndarray) -> dict:
+        """uint8 masks per object: the fitted boxes where there are, else adaptive's."""
+        hsv = corrected_hsv(image)
+        out = adaptive_masks(image, self.settings, hsv)
+        for name, rng in (self.ranges or {}).items():
+            if rng is None:
+                continue
+            mask = _in_range(hsv, rng)
+            if name in OPENED:  # the rims chroma paints yellow stay a fitted box's problem
+                mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
+            out[name] = mask
+        return out
+
+    def __call__(self, image: np.ndarray) -> Percept:
+        """What the robot sees in one frame, with the episode's calibration."""
+        masks = self.masks(image)
+        return vision.percept_from_masks(masks, image.shape[1], image.shape[0], self.settings)
+
+
+def _agreement(masks: dict, labels: dict) -> float:
+    """Summed intersection over union of loose colour masks with candidate labels."""
+    total = 0.0
+    for name in CALIBRATED:
+        seen, label = masks[name] > 0, labels[name]
+        union = np.count_nonzero(seen | label)
+        total += np.count_nonzero(seen & label) / union if union else 0.0
+    return total
+
+
+def calibrated_perceiver(env, frames: int = CALIBRATION_FRAMES, lag: int = 3):
+    """A function ``timestep -> Percept`` of :class:`Calibrated` vision on ``env``.
+
+    The labels of a calibration frame are MuJoCo's segmentation of the robot camera (its pose
+    and field of view as this episode mounted them), rendered as the frame arrives: privileged
+    information, and only then. A frame may arrive late (a profile's latency), so each is
+    labelled by whichever of the last ``lag`` states' segmentations best matches its loose
+    colour masks, as the human labels the picture in front of them.
+    """
+    calibrated = Calibrated(frames)
+    recent: deque = deque(maxlen=lag)
+    held = {"physics": None, "camera": None}
+
+    def perceive(timestep) -> Percept:
+        image = timestep.observation["camera"]
+        if timestep.first():
+            calibrated.reset()
+            recent.clear()
+        if calibrated.calibrating:
+            if env.physics is not held["physics"]:  # one renderer per physics
+                held["physics"] = env.physics
+                held["camera"] = camera(env.physics, env.task.car.camera, *image.shape[:2])
+            geoms = env.task.object_geoms(env.physics)
+            recent.append(segmentation_masks(render(held["camera"], segmentation=True), geoms))
+            loose = adaptive_masks(image)
+            calibrated.calibrate(image, max(recent, key=lambda lab: _agreement(loose, lab)))
+        return calibrated(image)
+
+    return perceive
+
+
 def extractor(mode: str = "fixed"):
-    """The function ``image -> Percept`` of the vision ``mode``.
+    """The function ``image -> Percept`` of the vision ``mode`` (``calibrated``: uncalibrated,
+    as adaptive; :func:`perceiver` gives it its labels).
 
     Raises:
         UsageError: An unknown mode, in one line.
     """
     if mode not in VISIONS:
-        raise UsageError(f"unknown vision {mode!r}: choose {' or '.join(VISIONS)}")
+        raise UsageError(f"unknown vision {mode!r}: choose {', '.join(VISIONS)}")
     return vision.extract if mode == "fixed" else extract_adaptive
 
 
-def perceiver(mode: str = "fixed"):
-    """A function ``timestep -> Percept`` for the vision ``mode``."""
+def perceiver(mode: str = "fixed", env=None):
+    """A function ``timestep -> Percept`` for the vision ``mode``; ``calibrated`` needs the
+    environment whose segmentation labels its calibration frames.
+    """
     extract = extractor(mode)
+    if mode == "calibrated":
+        if env is None:
+            raise UsageError("calibrated vision needs the environment to label its frames")
+        return calibrated_perceiver(env)
     return lambda timestep: extract(timestep.observation["camera"])

@@ -144,7 +144,8 @@ def open_env(
             ``clean`` for today's world; one that perturbs the image needs ``camera``
             (the projected path takes the world's, the camera pose's and latency).
         vision: The camera path's colour extraction (:mod:`modsoccer.perception.adaptive`):
-            ``fixed`` thresholds, or ``adaptive`` ones set from each frame.
+            ``fixed`` thresholds, ``adaptive`` ones set from each frame, or ``calibrated``
+            ones fitted to each episode's first labelled frames.
         **options: :class:`modsoccer.tasks.TaskSettings` fields.
 
     Returns:
@@ -152,7 +153,7 @@ def open_env(
     """
     check_perception(perception)
     prof = check_profile(perception, profile)
-    extract = adaptive.extractor(vision)
+    adaptive.extractor(vision)  # an unknown vision is refused before the environment is built
     if vision != "fixed" and perception != "camera":
         raise UsageError(f"vision {vision!r} reads camera images: use camera perception")
     if keeper:
@@ -163,7 +164,7 @@ def open_env(
     env = modsoccer.load(task, seed=seed, **options)
     gap = reality.attach(env, prof)
     if perception == "camera":
-        return env, lambda timestep: extract(timestep.observation["camera"])
+        return env, adaptive.perceiver(vision, env)
 
     projector = Projector(env, lines=lines)
     if gap is None:
