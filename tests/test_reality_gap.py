@@ -14,6 +14,7 @@ from dm_control.rl.control import PhysicsError
 
 import modsoccer
 from modsoccer.cli import main
+from modsoccer.control.scripted import mixed_policy
 from modsoccer.coordination.learner import CoordinationSettings, Evaluator
 from modsoccer.errors import UsageError
 from modsoccer.experiments import reality_gap
@@ -209,6 +210,24 @@ def test_world_perturbations_at_one_are_the_clean_world(clean):
     _, seen, seen_qpos, _ = rollout("clean,wheel_friction=1:1,ball_mass=1:1,keeper_speed=1:1")
     assert np.array_equal(seen_qpos, clean[1])
     assert all(np.array_equal(a, b) for a, b in zip(seen, clean[0], strict=True))
+
+
+def test_a_lighter_ball_no_longer_diverges():
+    """``ball_mass`` x0.6 (harsh's lower end) diverged within the first scripted episode
+    (``mjWARN_BADQPOS``, then ``BADQVEL``, on the ball's free joint) while the contact
+    regulariser kept the nominal ball's inverse weight; with the model's constants
+    recomputed the same episodes run to their end, and the constants match the mass.
+    """
+    env = modsoccer.load("shoot_avoid", seed=SEED, render_camera=False)
+    reality.attach(env, "clean,ball_mass=0.6:0.6")
+    policy = mixed_policy(np.random.default_rng(SEED), 0.5)
+    for _ in range(2):
+        timestep = env.reset()
+        while not timestep.last():
+            timestep = env.step(policy(timestep.observation))
+    model = env.physics.model
+    body = model.geom_bodyid[env.task.object_geoms(env.physics)["ball"][0]]
+    assert model.body_invweight0[body, 0] == pytest.approx(1 / model.body_mass[body])
 
 
 # ----------------------------------------------------------------------------- remedies

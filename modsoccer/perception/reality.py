@@ -103,6 +103,23 @@ def sensor(image: np.ndarray, draw: Draw, rng: np.random.Generator) -> np.ndarra
     return out
 
 
+def refresh_constants(model: mujoco.MjModel) -> None:
+    """Recompute the model's constants that derive from masses (``mj_setConst``), on scratch
+    data so that the episode's state is untouched.
+
+    A contact's softness is set against the inverse weights MuJoCo computed as it compiled
+    (``body_invweight0``, ``dof_invweight0``): its regularisation is ``(1 - d) / d`` times
+    their sum. A ball made lighter without them kept the nominal ball's regulariser, too
+    small for its true inverse mass, so its contacts acted stiffer than their ``solref`` of
+    0.04 s, which at the 0.02 s timestep is already MuJoCo's stability floor (two steps);
+    heavier, the opposite mismatch. ``clean,ball_mass=0.6:0.6`` diverged
+    (``mjWARN_BADQVEL`` / ``BADQPOS`` on the ball's free joint) in 2 of 20 scripted
+    episodes, and ``harsh``'s world extremes in up to 3 of 20; with the constants
+    recomputed, none of 160 (docs/decisions.md, "The physics divergence").
+    """
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+
+
 class RealityGap:
     """A profile's perturbations on one environment (see the module's docstring).
 
@@ -180,6 +197,7 @@ class RealityGap:
         if mass is not None and "ball" in base:
             model.body_mass[base["ball"]] = base["mass"] * mass
             model.body_inertia[base["ball"]] = base["inertia"] * mass
+            refresh_constants(model.ptr)
         cam, quat, fovy = base["camera"]
         tilt, fov = draw.get("tilt"), draw.get("fov")
         if tilt is not None:
