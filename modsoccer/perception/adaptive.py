@@ -88,14 +88,30 @@ def corrected_hsv(image: np.ndarray) -> np.ndarray:
 
 
 def adaptive_masks(
-    image: np.ndarray, settings: VisionSettings = ADAPTIVE, hsv: np.ndarray | None = None
+    image: np.ndarray,
+    settings: VisionSettings = ADAPTIVE,
+    hsv: np.ndarray | None = None,
+    fitted: dict[str, ColourRange | None] | None = None,
 ) -> dict:
     """uint8 (0/255) masks per object of :data:`vision.OBJECTS`, thresholds adapted to the
-    frame (see the module's docstring); ``hsv``: the frame's :func:`corrected_hsv`, if known.
+    frame (see the module's docstring).
+
+    Args:
+        image: The RGB frame.
+        settings: The thresholds of the first pass.
+        hsv: The frame's :func:`corrected_hsv`, if known.
+        fitted: Per object, a box that replaces both passes (:class:`Calibrated`'s).
     """
     hsv = corrected_hsv(image) if hsv is None else hsv
     out = {}
     for name, rng in settings.ranges().items():
+        box = (fitted or {}).get(name)
+        if box is not None:
+            mask = _in_range(hsv, box)
+            if name in OPENED:  # the rims chroma paints yellow stay a fitted box's problem
+                mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
+            out[name] = mask
+            continue
         mask = _in_range(hsv, rng)
         if name != "lines" and cv2.countNonZero(mask) >= settings.min_blob_area:
             s_med, v_med = np.median(hsv[mask > 0][:, 1:], axis=0)
@@ -162,27 +178,32 @@ def fit_range(
     width = (h1 - h0) % 180
     # Hues turned so that the window is contiguous round 90 (the ball's red wraps round 0).
     shift = round(90 - (h0 + width / 2))
-    cells = 180 * bins * bins
-    pos, neg = np.zeros(cells), np.zeros(cells)
+    lo0, hi0 = round(90 - width / 2), round(90 + width / 2)
+    first, span = lo0 - hue_slack, hi0 - lo0 + 2 * hue_slack + 1  # the hues a window can take
+    cells = span * bins * bins
+    pos, neg, total = np.zeros(cells), np.zeros(cells), 0
     for hsv, label in zip(hsvs, labels, strict=True):
-        h = (hsv[..., 0].astype(np.int64) + shift) % 180
+        h = (hsv[..., 0].astype(np.int64) + shift) % 180 - first
+        near = (h >= 0) & (h < span)
         index = (h * bins + hsv[..., 1] // _Q) * bins + hsv[..., 2] // _Q
-        pos += np.bincount(index[label], minlength=cells)
-        neg += np.bincount(index[~label], minlength=cells)
-    total = pos.sum()
+        pos += np.bincount(index[near & label], minlength=cells)
+        neg += np.bincount(index[near & ~label], minlength=cells)
+        total += int(np.count_nonzero(label))
     if total < MIN_LABELLED:
         return None
     # Cumulative over hue, then floors: the pixels of each window above each pair of floors.
     cum = [
-        np.concatenate([np.zeros((1, bins, bins)), a.reshape(180, bins, bins).cumsum(0)])
+        np.concatenate([np.zeros((1, bins, bins)), a.reshape(span, bins, bins).cumsum(0)])
         for a in (pos, neg)
     ]
     s_min, v_min = int(floor_share * base.sat[0]) // _Q, int(floor_share * base.val[0]) // _Q
-    lo0, hi0 = round(90 - width / 2), round(90 + width / 2)
     best, box = -1.0, None
     for lo in range(lo0 - hue_slack, lo0 + hue_slack + 1, 2):
         for hi in range(hi0 - hue_slack, hi0 + hue_slack + 1, 2):
-            tp, fp = ((c[hi + 1] - c[lo])[::-1, ::-1].cumsum(0).cumsum(1)[::-1, ::-1] for c in cum)
+            tp, fp = (
+                (c[hi - first + 1] - c[lo - first])[::-1, ::-1].cumsum(0).cumsum(1)[::-1, ::-1]
+                for c in cum
+            )
             iou = tp / (total + fp)
             iou[:s_min], iou[:, :v_min] = -1.0, -1.0
             i = int(np.argmax(iou))
@@ -243,16 +264,7 @@ class Calibrated:
 
     def masks(self, image: np.ndarray) -> dict:
         """uint8 masks per object: the fitted boxes where there are, else adaptive's."""
-        hsv = corrected_hsv(image)
-        out = adaptive_masks(image, self.settings, hsv)
-        for name, rng in (self.ranges or {}).items():
-            if rng is None:
-                continue
-            mask = _in_range(hsv, rng)
-            if name in OPENED:  # the rims chroma paints yellow stay a fitted box's problem
-                mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
-            out[name] = mask
-        return out
+        return adaptive_masks(image, self.settings, fitted=self.ranges)
 
     def __call__(self, image: np.ndarray) -> Percept:
         """What the robot sees in one frame, with the episode's calibration."""
