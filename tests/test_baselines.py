@@ -208,11 +208,18 @@ def test_a_saved_model_loads_to_the_same_greedy_policy(algorithm, tmp_path):
         ("ppo", {"n_steps": 8, "batch_size": 4, "n_epochs": 1}),
     ],
 )
-def test_pixels_go_through_sb3s_cnn_in_training_and_evaluation(algorithm, hyper, tmp_path):
+def test_pixels_go_through_sb3s_cnn_in_training_and_evaluation(
+    algorithm, hyper, tmp_path, monkeypatch
+):
+    # SB3's default logger would make its folder here (where SB3_LOGDIR points), one a run.
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))
     changes = {"observation": "pixels", "episode_seconds": 2.0, "eval_episodes": 1}
     run = train(
-        BaselineSettings(**tiny(42, algorithm=algorithm, hyper=hyper, **changes)), 0, tmp_path
+        BaselineSettings(**tiny(42, algorithm=algorithm, hyper=hyper, **changes)),
+        0,
+        tmp_path / "run",
     )
+    assert not (tmp_path / "sb3").exists()  # a run leaves nothing outside its folder
     assert set(run.model.observation_space.spaces) == {"image", "set_aside"}
     assert any(type(m).__name__ == "NatureCNN" for m in run.model.policy.modules())
     assert run.record()["primitives"] >= 42

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -248,6 +249,9 @@ class BaselineRun:
         torch.set_num_threads(self.settings.threads)
         resumed = (self.out / MODEL).is_file() and (self.out / RUN_JSON).is_file()
         self.model = self._load() if resumed else self._build()
+        # A logger of no outputs: SB3's default makes a folder in the system's temporary
+        # directory (SB3-<date>) for every learn() call, left behind by every run.
+        self.model.set_logger(Logger(None, []))
         self._start, self._cpu_start = time.perf_counter(), time.process_time()
         if self.model.primitives_done < self.settings.primitives:
             # SB3 counts its own steps (macro-actions), at most one a primitive.
