@@ -321,6 +321,13 @@ def lines_from_mask(mask: np.ndarray, settings: VisionSettings = DEFAULT) -> Lin
     return Lines(area=area, bbox=_union_box(stats), low=(low[0], low[1], low[2]))
 
 
+def _check_names(object_masks: Mapping[str, np.ndarray]) -> None:
+    """Refuse a mask of a name that is no object of :data:`OBJECTS`."""
+    unknown = sorted(set(object_masks) - set(OBJECTS))
+    if unknown:
+        raise ValueError(f"unknown mask name(s) {unknown}: expected some of {list(OBJECTS)}")
+
+
 def percept_from_masks(
     object_masks: Mapping[str, np.ndarray],
     width: int,
@@ -340,9 +347,7 @@ def percept_from_masks(
         ValueError: A mask has the wrong shape or dtype, or an unknown name.
 
     """
-    unknown = sorted(set(object_masks) - set(OBJECTS))
-    if unknown:
-        raise ValueError(f"unknown mask name(s) {unknown}: expected some of {list(OBJECTS)}")
+    _check_names(object_masks)
     names = [name for name in OBJECTS if name in object_masks]
     if not names:
         return Percept(width=width, height=height)
@@ -363,9 +368,7 @@ def reference_percept(
     """:func:`percept_from_masks` measured by OpenCV (:func:`blob_from_mask`,
     :func:`lines_from_mask`): the reference the compiled measurement equals, field for field.
     """
-    unknown = sorted(set(object_masks) - set(OBJECTS))
-    if unknown:
-        raise ValueError(f"unknown mask name(s) {unknown}: expected some of {list(OBJECTS)}")
+    _check_names(object_masks)
     u8 = {name: _as_u8(m, width, height, name) for name, m in object_masks.items()}
     blobs = {name: blob_from_mask(u8[name], settings) for name in BLOB_OBJECTS if name in u8}
     lines = lines_from_mask(u8["lines"], settings) if "lines" in u8 else None
