@@ -11,7 +11,9 @@ import pytest
 from crashtest import assert_same_outputs, kill_group_when, modsoccer
 
 from modsoccer.coordination.methods import ALL_LEARNERS, ALL_METHODS, LATER_LEARNERS
+from modsoccer.experiments.presets import load_preset
 from modsoccer.experiments.report import convergence
+from modsoccer.experiments.reproduce import _same_experiment, plan
 from modsoccer.states import shoot_avoid_space
 
 TINY = """
@@ -129,10 +131,17 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
     # With hidden states: the learners' twins ran, and the report compares them.
     assert (out / "seed0" / "modular_hidden" / "evaluation.json").is_file()
     assert "## Hidden states" in report and "| relearning_hidden |" in report
+    # Every job's CPU seconds, kept for the rerun that only reads them back.
+    timings = json.loads((out / "timings.json").read_text())
+    jobs = plan(load_preset(str(tmp_path / "tiny.toml")), out)
+    assert set(timings["jobs"]) == {job.name for job in jobs}
+    assert all(j["cpu_seconds"] > 0 for j in timings["jobs"].values())
+    assert "the jobs' CPU time" in report and summary["cpu_seconds"] == timings["cpu_seconds"]
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "seed0" in p.parts}
     again = modsoccer(args)
     assert again.returncode == 0
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # no run was redone
+    assert json.loads((out / "timings.json").read_text()) == timings
 
 
 def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whole, tmp_path):
@@ -208,3 +217,13 @@ def test_a_sweeps_convergence_is_the_first_point_after_which_the_policy_stays():
     assert convergence(rows, 2.0)["env_steps"] == 30  # changes after 30 all at most 2 %
     assert convergence(rows, 5.0)["env_steps"] == 10
     assert convergence(rows[:4], 2.0) is None  # still changing at the end
+
+
+def test_an_experiment_may_grow_its_methods_but_change_nothing_else():
+    """``--methods all`` over a ``--methods paper`` folder adds the later methods' jobs to the
+    six it reuses; fewer methods, or another setting, is another experiment.
+    """
+    paper = {"methods": ["only_shooting", "modular"], "seeds": 10}
+    assert _same_experiment(paper, {**paper, "methods": [*paper["methods"], "top_q"]})
+    assert not _same_experiment(paper, {**paper, "methods": ["modular"]})
+    assert not _same_experiment(paper, {"methods": [*paper["methods"], "top_q"], "seeds": 9})

@@ -65,6 +65,9 @@ class Outcome:
         summary: What it returned (``ok``), else ``None``.
         error: The one-line error (not ``ok``), else ``None``.
         seconds: Wall seconds it took in its worker.
+        cpu_seconds: CPU seconds its process spent on it (all threads), which a loaded
+            machine does not inflate as it does the wall seconds.
+        read_back: It had finished before and was only read back (:func:`finished`).
     """
 
     name: str
@@ -72,16 +75,23 @@ class Outcome:
     summary: dict | None = None
     error: str | None = None
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    read_back: bool = False
 
 
-def call(function: str, kwargs: dict[str, Any]) -> tuple[dict, float]:
+def call(function: str, kwargs: dict[str, Any]) -> tuple[dict, float, float]:
     """Import ``function`` (``"module:name"``) and call it with ``kwargs``; return its summary
-    and the seconds it took.
+    and the wall and CPU seconds it took.
     """
     module, _, name = function.partition(":")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     summary = getattr(importlib.import_module(module), name)(**kwargs)
-    return summary, time.perf_counter() - start
+    return summary, time.perf_counter() - start, time.process_time() - cpu
+
+
+def ran(job: Job, summary: dict, seconds: float, cpu: float, read_back: bool = False) -> Outcome:
+    """The outcome of a job that returned ``summary``, its seconds rounded to the millisecond."""
+    return Outcome(job.name, True, summary, None, round(seconds, 3), round(cpu, 3), read_back)
 
 
 def one_line(error: BaseException) -> str:
@@ -90,7 +100,7 @@ def one_line(error: BaseException) -> str:
     return f"{type(error).__name__}: {text}" if not isinstance(error, UsageError) else text
 
 
-def call_reporting(function: str, kwargs: dict[str, Any]) -> tuple[dict, float]:
+def call_reporting(function: str, kwargs: dict[str, Any]) -> tuple[dict, float, float]:
     """:func:`call` in a worker, with the traceback folded into the error it raises."""
     try:
         return call(function, kwargs)

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from modsoccer.errors import UsageError
-from modsoccer.experiments.job import Job, Outcome, call_reporting, one_line
+from modsoccer.experiments.job import Job, Outcome, call_reporting, one_line, ran
 
 # How long a Ctrl-C waits for interrupted tasks to unwind (their files are atomic either way).
 STOP_SECONDS = 30.0
@@ -109,11 +109,11 @@ class RayEngine:
     def collect(self, handle: Any, job: Job) -> Outcome:
         """The outcome of an ended task."""
         try:
-            summary, seconds = self._ray.get(handle)
+            summary, seconds, cpu = self._ray.get(handle)
         except Exception as error:  # noqa: BLE001 - the job's error, or its worker's death
             cause = getattr(error, "cause", None)  # a task's own error, inside Ray's wrapper
             return Outcome(job.name, False, error=one_line(cause or error))
-        return Outcome(job.name, True, summary=summary, seconds=round(seconds, 3))
+        return ran(job, summary, seconds, cpu)
 
     def stop(self, handles: Sequence[Any] = ()) -> None:
         """Ctrl-C: interrupt the running tasks (a ``KeyboardInterrupt`` in each) and give them

@@ -48,6 +48,7 @@ from modsoccer.experiments.statistics import (
     mean_std,
     stratified_bootstrap,
 )
+from modsoccer.experiments.timings import TIMINGS, Timings
 from modsoccer.io.atomic import atomic_path, write_csv, write_json
 from modsoccer.io.provenance import describe, provenance
 from modsoccer.learning.runfolder import read_curve_csv, read_run_json
@@ -228,7 +229,10 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     ):
         figures.append(baseline_report.EFFICIENCY_PNG)
     deep = baseline_report.markdown(table1, evals, found, aggregate_rows, _table1_rows)
-    text = _markdown(settings, table1, table2, differences, seconds, workers, failed, figures, deep)
+    cpu = Timings(out).totals()["cpu_seconds"]  # every job's, across the resumed invocations
+    text = _markdown(
+        settings, table1, table2, differences, seconds, workers, failed, figures, deep, cpu
+    )
     if hidden["comparison"]:
         text += _hidden_markdown(hidden)
 
@@ -241,6 +245,7 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
         "modular_minus_relearning": differences,
         "hidden_states": hidden["comparison"],
         "seconds": round(seconds, 1),
+        "cpu_seconds": cpu,
         "workers": workers,
         "failed": failed,
         "errors": {name: outcomes[name].error for name in failed},
@@ -367,7 +372,7 @@ def _figures(settings, out: Path) -> list[str]:
 
 
 def _markdown(
-    settings, table1, table2, differences, seconds, workers, failed, figures, deep=()
+    settings, table1, table2, differences, seconds, workers, failed, figures, deep=(), cpu=0.0
 ) -> str:
     lines = [
         f"# Reproduction of Uchibe, Asada and Hosoda (1996), preset `{settings.name}`",
@@ -376,7 +381,13 @@ def _markdown(
         f"greedily on {settings.eval_episodes} held-out episodes of `shoot_avoid` (seed "
         f"{settings.eval_seed} + run seed, which no learner saw), the keeper chasing. "
         f"Modules: {settings.modules} (one seed's modules are shared by its coordinators). "
-        f"Wall time {seconds / 60:.1f} min on {workers} worker(s).",
+        f"Wall time {seconds / 60:.1f} min on {workers} worker(s)"
+        + (
+            f"; the jobs' CPU time {cpu / 60:.1f} min in all (`{TIMINGS}`, over every "
+            "invocation that ran them)."
+            if cpu
+            else "."
+        ),
         "",
         f"Made by {describe(provenance())}.",
         "",

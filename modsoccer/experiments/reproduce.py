@@ -40,6 +40,7 @@ from modsoccer.errors import UsageError
 from modsoccer.experiments import report
 from modsoccer.experiments.presets import PRESETS, ReproduceSettings, load_preset
 from modsoccer.experiments.runner import Job, Outcome, run_jobs
+from modsoccer.experiments.timings import Timings
 from modsoccer.io.atomic import write_json
 from modsoccer.io.provenance import warn_versions
 from modsoccer.learning.runfolder import read_run_json
@@ -146,7 +147,8 @@ def reproduce(
     out = Path(out)
     record_settings(settings, out, workers)
     start = time.perf_counter()
-    outcomes: dict[str, Outcome] = run_jobs(plan(settings, out), workers, progress)
+    timings = Timings(out)
+    outcomes: dict[str, Outcome] = run_jobs(plan(settings, out), workers, progress, timings)
     seconds = time.perf_counter() - start
     return report.write(settings, out, outcomes, seconds, workers)
 
@@ -165,12 +167,23 @@ def record_settings(settings: ReproduceSettings, out: Path, workers: int) -> Non
     if previous.is_file():
         stored = json.loads(previous.read_text()).get("settings")
         current = json.loads(json.dumps(record["settings"]))
-        if stored is not None and stored_settings(stored, current) != current:
+        if stored is not None and not _same_experiment(stored_settings(stored, current), current):
             raise UsageError(
                 f"{out} holds an experiment of other settings: use another --out, or the same "
                 "preset and options"
             )
     write_json(previous, record)
+
+
+def _same_experiment(stored: dict, current: dict) -> bool:
+    """Whether ``current`` runs the experiment ``stored`` was, perhaps with methods added: a
+    method's jobs do not depend on which others run beside it, so ``--methods all`` over a
+    ``--methods paper`` folder reuses its six and runs only the later ones.
+    """
+    grown = {**stored, "methods": current["methods"]}
+    return stored == current or (
+        set(stored["methods"]) <= set(current["methods"]) and grown == current
+    )
 
 
 def stored_settings(stored: dict, current: dict) -> dict:

@@ -31,15 +31,17 @@ from modsoccer.experiments.job import (
     check_jobs,
     finished,
     one_line,
+    ran,
 )
 from modsoccer.experiments.ray_backend import RayEngine
 
 
 def _worker(function: str, kwargs: dict[str, Any], conn) -> None:
-    """A job's process: run it and send ``("ok", summary, seconds)`` or ``("error", text)``."""
+    """A job's process: run it and send ``("ok", summary, seconds, cpu_seconds)`` or
+    ``("error", text)``.
+    """
     try:
-        summary, seconds = call_reporting(function, kwargs)
-        conn.send(("ok", summary, seconds))
+        conn.send(("ok", *call_reporting(function, kwargs)))
     except KeyboardInterrupt:
         conn.send(("error", "interrupted"))
     except Exception as error:  # noqa: BLE001 - reported to the parent, never lost
@@ -51,10 +53,10 @@ def _worker(function: str, kwargs: dict[str, Any], conn) -> None:
 def call_here(job: Job) -> Outcome:
     """Run a :func:`finished` job in this process, as a worker would."""
     try:
-        summary, seconds = call_reporting(job.function, job.kwargs)
+        summary, seconds, cpu = call_reporting(job.function, job.kwargs)
     except Exception as error:  # noqa: BLE001 - reported like a worker's failure
         return Outcome(job.name, False, error=one_line(error))
-    return Outcome(job.name, True, summary=summary, seconds=round(seconds, 3))
+    return ran(job, summary, seconds, cpu, read_back=True)
 
 
 class LocalEngine:
@@ -96,7 +98,7 @@ class LocalEngine:
             error = f"its process died (exit code {process.exitcode})"
             return Outcome(job.name, False, error=error)
         if message[0] == "ok":
-            return Outcome(job.name, True, summary=message[1], seconds=round(message[2], 3))
+            return ran(job, *message[1:])
         return Outcome(job.name, False, error=message[1])
 
     def stop(self, handles: Sequence[Any]) -> None:
