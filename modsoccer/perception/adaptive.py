@@ -38,7 +38,7 @@ import cv2
 import numpy as np
 
 from modsoccer.errors import UsageError
-from modsoccer.perception import vision
+from modsoccer.perception import unmix, vision
 from modsoccer.perception.percept import Percept
 from modsoccer.perception.vision import ColourRange, VisionSettings
 from modsoccer.tasks.camera import camera, render, segmentation_masks
@@ -63,6 +63,9 @@ OPENED = ("keeper",)  # the only object whose false rims became blobs (JPEG: red
 # Second pass floors, as shares of the first pass mask's median saturation and value: the rim
 # a JPEG bleeds round a blob has the object's hue but not its saturation and brightness.
 RELATIVE = (0.8, 0.5)
+# Objects whose mask's edge is re-drawn by colour unmixing (:func:`unmix.refine`): the goal,
+# whose orientation its outermost columns' heights tell.
+UNMIXED = ("goal",)
 
 
 def carpet_gain(hsv: np.ndarray) -> float:
@@ -110,7 +113,7 @@ def adaptive_masks(
             mask = _in_range(hsv, box)
             if name in OPENED:  # the rims chroma paints yellow stay a fitted box's problem
                 mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
-            out[name] = mask
+            out[name] = unmix.refine(image, mask) if name in UNMIXED else mask
             continue
         mask = _in_range(hsv, rng)
         if name != "lines" and cv2.countNonZero(mask) >= settings.min_blob_area:
@@ -124,7 +127,7 @@ def adaptive_masks(
             mask = _in_range(hsv, tight)
         if name in OPENED:
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
-        out[name] = mask
+        out[name] = unmix.refine(image, mask) if name in UNMIXED else mask
     return out
 
 
