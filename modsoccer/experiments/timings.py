@@ -3,8 +3,9 @@ invocations that resume it.
 
 A job that succeeded once only reads its results back afterwards (jobs are idempotent), so it
 keeps the seconds of the invocation that first finished it; once an experiment is complete its
-file says what every job cost, however many times it was stopped or rerun. A job killed half-way records only what its last, resumed invocation
-spent (what it had checkpointed before is not counted again).
+file says what every job cost, however many times it was stopped or rerun. A job killed
+half-way records only what its last, resumed invocation spent (what it had checkpointed before
+is not counted again).
 """
 
 from __future__ import annotations
