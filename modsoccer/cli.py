@@ -1,5 +1,9 @@
 """The ``modsoccer`` command. Each subcommand lives in its own module, which registers itself
 with ``add_parser(subparsers)``; bad input ends with one line on stderr and exit code 2.
+
+A command imports only its own module: importing every command's (the simulator, the
+experiments, scikit-learn and SciPy's statistics among them) would cost each process, every job
+worker and test included, seconds of CPU before it does anything.
 """
 
 from __future__ import annotations
@@ -11,20 +15,22 @@ import sys
 from modsoccer.errors import UsageError
 from modsoccer.world import gl
 
-# Modules that provide a subcommand, in the order `--help` lists them.
-COMMAND_MODULES = (
-    "modsoccer.outputs.rollout",
-    "modsoccer.behaviours.training",
-    "modsoccer.behaviours.evaluation",
-    "modsoccer.experiments.reproduce",
-    "modsoccer.experiments.sweep",
-    "modsoccer.experiments.calibrate",
-    "modsoccer.experiments.sensitivity",
-    "modsoccer.experiments.bench",
-    "modsoccer.experiments.reality_gap",
-    "modsoccer.outputs.recording",
-    "modsoccer.outputs.videos",
-)
+# Each subcommand and the module that registers it, in the order `--help` lists them.
+COMMANDS = {
+    "rollout": "modsoccer.outputs.rollout",
+    "train": "modsoccer.behaviours.training",
+    "evaluate": "modsoccer.behaviours.evaluation",
+    "reproduce": "modsoccer.experiments.reproduce",
+    "sweep": "modsoccer.experiments.sweep",
+    "calibrate": "modsoccer.experiments.calibrate",
+    "sensitivity": "modsoccer.experiments.sensitivity",
+    "bench": "modsoccer.experiments.bench",
+    "gap": "modsoccer.experiments.reality_gap",
+    "record": "modsoccer.outputs.recording",
+    "mcap-recover": "modsoccer.outputs.recording",
+    "video": "modsoccer.outputs.videos",
+}
+COMMAND_MODULES = tuple(dict.fromkeys(COMMANDS.values()))
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,13 +40,16 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full parser, with every subcommand registered."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser: for a known ``command`` with only its module registered, else (``--help``,
+    a mistyped name) with every subcommand.
+    """
     parser = _Parser(prog="modsoccer", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
+    names = (COMMANDS[command],) if command in COMMANDS else COMMAND_MODULES
     try:
-        modules = [importlib.import_module(name) for name in COMMAND_MODULES]
+        modules = [importlib.import_module(name) for name in dict.fromkeys(names)]
     except Exception:
         # The simulator reads MUJOCO_GL as it is imported, and fails on a backend it cannot
         # load: the problem the package recorded says what is wrong, in one line.
@@ -53,8 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (2 for bad input)."""
+    argv = sys.argv[1:] if argv is None else argv
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(argv[0] if argv else None).parse_args(argv)
         return int(args.handler(args) or 0)
     except UsageError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -90,10 +90,10 @@ def test_every_command_has_help(capsys):
     """
     import argparse
 
-    from modsoccer.cli import build_parser, main
+    from modsoccer.cli import COMMANDS, build_parser, main
 
     (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
-    assert {"rollout", "train", "evaluate", "bench"} <= set(sub.choices)
+    assert list(sub.choices) == list(COMMANDS)  # the table the lazy parser goes by is whole
     for name in sub.choices:
         with pytest.raises(SystemExit) as ended:
             main([name, "--help"])
@@ -108,3 +108,19 @@ def test_overlay_video_carries_the_state_caption(tmp_path):
     assert cli("rollout", "--steps", "5", "--video", str(marked), "--overlay").returncode == 0
     (w0, h0), (w1, h1) = probe(plain)["size"], probe(marked)["size"]
     assert w1 == w0 and h1 == h0 + 28
+
+
+def test_a_command_imports_only_its_own_module():
+    """``modsoccer evaluate`` loads neither the experiments nor SciPy's statistics: every
+    process (job workers, tests) would pay their import.
+    """
+    code = (
+        "import sys\n"
+        "from modsoccer.cli import main\n"
+        "try:\n    main(['evaluate', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('modsoccer.experiments.reproduce', 'scipy.stats', "
+        "'modsoccer.behaviours.evaluation') if m in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-1] == "['modsoccer.behaviours.evaluation']"

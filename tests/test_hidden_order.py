@@ -3,6 +3,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 from statsmodels.tsa.arima.model import ARIMA
 from threadpoolctl import threadpool_limits
 
@@ -11,6 +12,7 @@ from modsoccer.hidden import choose_order, paper_aic, select_order, simulate_arm
 from modsoccer.hidden._arma_kernels import is_stable
 from modsoccer.hidden.arma import KNOWN_PROCESSES as PROCESSES
 from modsoccer.hidden.arma import fast_variances, minimum_length, statsmodels_variances
+from modsoccer.hidden.order import chi2_logsf
 
 
 def test_paper_aic_is_eq_11_worked_by_hand():
@@ -173,3 +175,13 @@ def test_bad_series_are_refused():
         select_order([0.0, np.nan] * 50)
     with pytest.raises(UsageError, match="numbers"):
         select_order(["a", "b"])
+
+
+def test_the_chi2_tail_is_scipy_stats_to_the_bit():
+    """The LRT's log tail, computed from ``scipy.special`` to spare the import of
+    ``scipy.stats``, equals ``chi2.logsf`` exactly, on both sides of the median and far out.
+    """
+    x = np.concatenate([[0.0], np.geomspace(1e-6, 2e3, 400)])
+    for dof in (1, 2, 3, 5, 8):
+        ours = chi2_logsf(x, np.full_like(x, dof, dtype=np.int64))
+        np.testing.assert_array_equal(ours, chi2.logsf(x, dof))

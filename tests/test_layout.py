@@ -36,6 +36,10 @@ LAZY = {
     # modsoccer.load: the tasks import dm_control, which reads MUJOCO_GL once; the package's
     # root sets it first, and the tasks import the root.
     ("modsoccer", "modsoccer.tasks"),
+    # ISODATA is a scikit-learn estimator: scikit-learn's import (SciPy's statistics, pandas)
+    # costs a process seconds of CPU, so only the modular learner's clustering loads it.
+    ("modsoccer.coordination", "modsoccer.coordination.isodata"),
+    ("modsoccer.coordination.modular", "modsoccer.coordination.isodata"),
 }
 OPTIONAL = ("ray", "gymnasium", "stable_baselines3", "cv2")
 

@@ -10,7 +10,6 @@ learning loop (:func:`learning_loop`).
 
 from modsoccer.coordination.base import Coordinator, ModuleTables
 from modsoccer.coordination.factory import build, learning_loop
-from modsoccer.coordination.isodata import ISODATA
 from modsoccer.coordination.learner import CoordinationSettings, Evaluator, composite_env
 from modsoccer.coordination.methods import FIXED, LEARNERS, METHODS
 from modsoccer.coordination.modular import Modular, ModularSettings
@@ -32,3 +31,14 @@ __all__ = [
     "composite_env",
     "learning_loop",
 ]
+
+
+def __getattr__(name: str):
+    """:class:`ISODATA` on first use (PEP 562): it is a scikit-learn estimator, and
+    scikit-learn's import would cost every process that coordinates seconds of CPU.
+    """
+    if name == "ISODATA":
+        from modsoccer.coordination.isodata import ISODATA  # noqa: PLC0415
+
+        return ISODATA
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -85,15 +85,18 @@ the goal in time. :func:`border_discount` computes ``gamma_c``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from modsoccer.behaviours.evaluation import steps_to_goal_counts
 from modsoccer.behaviours.spec import MODULES, module_env
 from modsoccer.coordination.base import Coordinator, ModuleTables
-from modsoccer.coordination.isodata import ISODATA
 from modsoccer.errors import UsageError
 from modsoccer.learning.greedy import greedy_policy
+
+if TYPE_CHECKING:
+    from modsoccer.coordination.isodata import ISODATA
 
 SHOOT, AVOID, RELEARN = 0, 1, 2
 AREA_NAMES = ("shoot", "avoid", "relearn")
@@ -211,6 +214,10 @@ def corner_states(modules: ModuleTables, measure: str = "max") -> tuple[int, int
 
 
 def _isodata(settings: ModularSettings, init: np.ndarray, n_clusters: int) -> ISODATA:
+    # Imported here: ISODATA is a scikit-learn estimator, and scikit-learn's import (SciPy's
+    # statistics and pandas with it) would cost every process that coordinates seconds of CPU.
+    from modsoccer.coordination.isodata import ISODATA  # noqa: PLC0415
+
     return ISODATA(
         n_clusters=n_clusters,
         distance=settings.distance,

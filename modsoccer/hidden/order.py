@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import chi2
 
 from modsoccer.errors import UsageError
 from modsoccer.hidden.arma import fast_variances, minimum_length, statsmodels_variances
@@ -54,7 +53,23 @@ def lrt_log_pvalues(sigma2: ArrayLike, n: int) -> np.ndarray:
     p, q = np.indices(sigma2.shape)
     statistic = np.maximum(n * np.log(sigma2[0, 0] / sigma2), 0.0)
     dof = np.maximum(p + q, 1)
-    return np.where(p + q > 0, chi2.logsf(statistic, dof), 0.0)
+    return np.where(p + q > 0, chi2_logsf(statistic, dof), 0.0)
+
+
+def chi2_logsf(x: np.ndarray, dof: np.ndarray) -> np.ndarray:
+    """``scipy.stats.chi2.logsf(x, dof)`` for ``x >= 0``, to the bit, from ``scipy.special``.
+
+    The log of the upper tail above the median, of one minus the lower tail below it, as
+    ``scipy.stats`` computes it; not ``scipy.stats`` itself, whose import costs every training
+    process a few CPU seconds.
+    """
+    # Here, not at the top: SciPy's array-API layer costs every process a second, and only
+    # the hidden-state test needs it.
+    from scipy.special import chdtr, chdtrc, gammaincinv  # noqa: PLC0415
+
+    median = 2.0 * gammaincinv(dof / 2.0, 0.5)
+    with np.errstate(divide="ignore"):
+        return np.where(x > median, np.log(chdtrc(dof, x)), np.log1p(-chdtr(dof, x)))
 
 
 def _lowest(scores: np.ndarray) -> tuple[int, int]:
