@@ -164,9 +164,13 @@ def test_a_killed_experiment_resumes_to_the_outputs_of_an_uninterrupted_one(whol
         assert not (killed / "seed0" / methods[-1] / "evaluation.json").exists()
     resumed = modsoccer(reproduce(tmp_path, "killed"))
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert_same_outputs(
-        whole[0] / "whole", killed, skip=("*.png", "*.md", "settings.json", "summary.json")
-    )
+    skip = ("*.png", "*.md", "settings.json", "summary.json", "timings.json")
+    assert_same_outputs(whole[0] / "whole", killed, skip=skip)
+    # Every job's seconds are kept across the kills: each job once, by the run that ended it.
+    jobs = [
+        json.loads((f / "timings.json").read_text())["jobs"] for f in (whole[0] / "whole", killed)
+    ]
+    assert sorted(jobs[0]) == sorted(jobs[1])
     for table in ("table1.csv", "table2.csv"):
         assert (killed / table).read_bytes() == (whole[0] / "whole" / table).read_bytes(), table
 
