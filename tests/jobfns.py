@@ -32,3 +32,7 @@ def after(names: list[str], log: str) -> dict:
 def pid() -> dict:
     """The process the job ran in."""
     return {"pid": os.getpid()}
+
+
+def niceness() -> dict:
+    return {"niceness": os.nice(0)}

@@ -419,8 +419,11 @@ def test_on_ray_a_failed_or_dead_run_is_reported_and_the_others_go_on(tmp_path):
         Job("bad", "jobfns:fail", {"message": "no ball in sight"}),
         Job("downstream", "jobfns:square", {"x": 5}, after=("bad",)),
         Job("dead", "jobfns:die"),
+        Job("nice", "jobfns:niceness"),
     ]
     out = run_jobs(jobs, workers=2, progress=False, backend="ray")
+    # A local instance's workers run at this process's priority, not Ray's nice 15.
+    assert out["nice"].summary == {"niceness": os.nice(0)}
     assert out["a"].summary == {"x": 3, "square": 9} and out["b"].summary["saw"] == ["3"]
     assert not out["bad"].ok and "ValueError: no ball in sight" in out["bad"].error
     assert "\n" not in out["bad"].error

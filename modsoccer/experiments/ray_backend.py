@@ -49,6 +49,10 @@ def _check_reachable(address: str, seconds: float = 5.0) -> None:
         raise UsageError(f"cannot reach the Ray cluster at {address}: {error}") from None
 
 
+# Ray's own setting (an environment variable its raylet reads) of its workers' niceness.
+WORKER_NICENESS = "RAY_worker_niceness"
+
+
 def start_ray(workers: int | None, address: str | None) -> bool:
     """Connect to the cluster at ``address``, or start a local instance of ``workers`` CPUs;
     ``False`` (and nothing done) if this process is connected already.
@@ -66,16 +70,20 @@ def start_ray(workers: int | None, address: str | None) -> bool:
             raise UsageError(message) from None
         return True
     # A local instance's workers start from this process's environment: give them its import
-    # path too, as spawned processes get it (job functions may live outside the package).
-    before = os.environ.get("PYTHONPATH")
-    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    # path too, as spawned processes get it (job functions may live outside the package), and
+    # this process's priority: Ray starts workers at nice 15, which starves them beside any
+    # other work (the test sweep: 333 s in the suite against 29 s alone).
+    local = {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p), WORKER_NICENESS: "0"}
+    before = {name: os.environ.get(name) for name in local}
+    os.environ.update(local)
     try:
         ray.init(num_cpus=workers or os.cpu_count() or 1, **options)
     finally:
-        if before is None:
-            del os.environ["PYTHONPATH"]
-        else:
-            os.environ["PYTHONPATH"] = before
+        for name, value in before.items():
+            if value is None:
+                del os.environ[name]
+            else:
+                os.environ[name] = value
     return True
 
 
