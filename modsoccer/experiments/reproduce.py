@@ -181,9 +181,7 @@ def _same_experiment(stored: dict, current: dict) -> bool:
     ``--methods paper`` folder reuses its six and runs only the later ones.
     """
     grown = {**stored, "methods": current["methods"]}
-    return stored == current or (
-        set(stored["methods"]) <= set(current["methods"]) and grown == current
-    )
+    return set(stored["methods"]) <= set(current["methods"]) and grown == current
 
 
 def stored_settings(stored: dict, current: dict) -> dict:

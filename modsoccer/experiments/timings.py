@@ -4,8 +4,8 @@ invocations that resume it.
 A job that succeeded once only reads its results back afterwards (jobs are idempotent), so it
 keeps the seconds of the invocation that first finished it; once an experiment is complete its
 file says what every job cost, however many times it was stopped or rerun. A job killed
-half-way records only what its last, resumed invocation spent (what it had checkpointed before
-is not counted again).
+half-way records only what its last, resumed invocation spent: the seconds before the kill are
+lost with the killed process, so such a job's figure is a lower bound.
 """
 
 from __future__ import annotations

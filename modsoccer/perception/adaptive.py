@@ -109,14 +109,8 @@ def adaptive_masks(
     out = {}
     for name, rng in settings.ranges().items():
         box = (fitted or {}).get(name)
-        if box is not None:
-            mask = _in_range(hsv, box)
-            if name in OPENED:  # the rims chroma paints yellow stay a fitted box's problem
-                mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
-            out[name] = unmix.refine(image, mask) if name in UNMIXED else mask
-            continue
-        mask = _in_range(hsv, rng)
-        if name != "lines" and cv2.countNonZero(mask) >= settings.min_blob_area:
+        mask = _in_range(hsv, rng if box is None else box)
+        if box is None and name != "lines" and cv2.countNonZero(mask) >= settings.min_blob_area:
             s_med, v_med = np.median(hsv[mask > 0][:, 1:], axis=0)
             ks, kv = RELATIVE
             tight = ColourRange(
@@ -125,7 +119,7 @@ def adaptive_masks(
                 (max(rng.val[0], int(kv * v_med)), 255),
             )
             mask = _in_range(hsv, tight)
-        if name in OPENED:
+        if name in OPENED:  # a fitted box's mask too: the rims chroma paints yellow stay
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
         out[name] = unmix.refine(image, mask) if name in UNMIXED else mask
     return out
