@@ -69,3 +69,27 @@ def test_a_job_whose_results_are_all_complete_runs_here_without_a_worker(tmp_pat
 def test_bad_job_lists_are_refused(jobs, message):
     with pytest.raises(UsageError, match=message):
         run_jobs(jobs, workers=1, progress=False)
+
+
+def test_timings_keep_each_jobs_first_seconds_and_mark_those_a_kill_lost(tmp_path):
+    """A job is recorded once, by the invocation that ran it; one that a killed invocation
+    finished (its results written, the kill before its record) is read back later and listed
+    with its seconds unknown, and the totals say how many are: never counted as 0 s or twice.
+    """
+    import json
+
+    from modsoccer.experiments.job import Outcome
+    from modsoccer.experiments.timings import Timings
+
+    timings = Timings(tmp_path)
+    timings(Outcome("a", True, {}, None, 10.0, 4.0))
+    timings(Outcome("failed", False, error="boom"))
+    timings(Outcome("lost", True, {}, None, 0.01, 0.01, read_back=True))
+    again = Timings(tmp_path)  # the next invocation reads the file back
+    again(Outcome("a", True, {}, None, 0.02, 0.02, read_back=True))  # known: unchanged
+    again(Outcome("b", True, {}, None, 6.0, 2.5))
+    record = json.loads((tmp_path / "timings.json").read_text())
+    assert sorted(record["jobs"]) == ["a", "b", "lost"]
+    assert record["jobs"]["a"]["cpu_seconds"] == 4.0
+    assert record["jobs"]["lost"]["cpu_seconds"] is None
+    assert (record["cpu_seconds"], record["wall_seconds"], record["unknown_jobs"]) == (6.5, 16.0, 1)

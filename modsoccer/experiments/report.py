@@ -229,9 +229,10 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     ):
         figures.append(baseline_report.EFFICIENCY_PNG)
     deep = baseline_report.markdown(table1, evals, found, aggregate_rows, _table1_rows)
-    cpu = Timings(out).totals()["cpu_seconds"]  # every job's, across the resumed invocations
+    totals = Timings(out).totals()  # every job's, across the resumed invocations
+    cpu = totals["cpu_seconds"]
     text = _markdown(
-        settings, table1, table2, differences, seconds, workers, failed, figures, deep, cpu
+        settings, table1, table2, differences, seconds, workers, failed, figures, deep, totals
     )
     if hidden["comparison"]:
         text += _hidden_markdown(hidden)
@@ -372,8 +373,9 @@ def _figures(settings, out: Path) -> list[str]:
 
 
 def _markdown(
-    settings, table1, table2, differences, seconds, workers, failed, figures, deep=(), cpu=0.0
+    settings, table1, table2, differences, seconds, workers, failed, figures, deep=(), totals=None
 ) -> str:
+    totals = totals or {"cpu_seconds": 0.0, "unknown_jobs": 0}
     lines = [
         f"# Reproduction of Uchibe, Asada and Hosoda (1996), preset `{settings.name}`",
         "",
@@ -383,9 +385,15 @@ def _markdown(
         f"Modules: {settings.modules} (one seed's modules are shared by its coordinators). "
         f"Wall time {seconds / 60:.1f} min on {workers} worker(s)"
         + (
-            f"; the jobs' CPU time {cpu / 60:.1f} min in all (`{TIMINGS}`, over every "
-            "invocation that ran them)."
-            if cpu
+            f"; the jobs' CPU time {totals['cpu_seconds'] / 60:.1f} min in all (`{TIMINGS}`, "
+            "over every invocation that ran them"
+            + (
+                f"; {totals['unknown_jobs']} job(s) finished in an invocation killed before it "
+                "recorded their seconds, so this is a lower bound)."
+                if totals["unknown_jobs"]
+                else ")."
+            )
+            if totals["cpu_seconds"]
             else "."
         ),
         "",

@@ -5,7 +5,10 @@ A job that succeeded once only reads its results back afterwards (jobs are idemp
 keeps the seconds of the invocation that first finished it; once an experiment is complete its
 file says what every job cost, however many times it was stopped or rerun. A job killed
 half-way records only what its last, resumed invocation spent: the seconds before the kill are
-lost with the killed process, so such a job's figure is a lower bound.
+lost with the killed process, so such a job's figure is a lower bound. A job that finished in
+an invocation killed before it could record the job (its results written, the kill between
+them and this file) is listed with its seconds unknown (``None``), and the totals count it
+in ``unknown_jobs``: they are then lower bounds too.
 """
 
 from __future__ import annotations
@@ -35,19 +38,27 @@ class Timings:
             self.jobs = {}
 
     def __call__(self, outcome: Outcome) -> None:
-        """Record ``outcome`` if its job succeeded for the first time, and rewrite the file."""
-        if not outcome.ok or outcome.read_back or outcome.name in self.jobs:
+        """Record ``outcome`` if its job succeeded for the first time, and rewrite the file:
+        with its seconds, or with them unknown if it had finished before and was only read
+        back (the invocation that finished it was killed before it recorded it).
+        """
+        if not outcome.ok or outcome.name in self.jobs:
             return
+        known = not outcome.read_back
         self.jobs[outcome.name] = {
-            "wall_seconds": outcome.seconds,
-            "cpu_seconds": outcome.cpu_seconds,
-            "ended": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "wall_seconds": outcome.seconds if known else None,
+            "cpu_seconds": outcome.cpu_seconds if known else None,
+            "ended": time.strftime("%Y-%m-%dT%H:%M:%S%z") if known else None,
         }
         write_json(self.path, {"jobs": self.jobs, **self.totals()})
 
     def totals(self) -> dict:
-        """The wall and CPU seconds of every recorded job, summed."""
+        """The wall and CPU seconds of every recorded job whose seconds are known, summed, and
+        how many jobs' seconds are not.
+        """
+        known = [j for j in self.jobs.values() if j["cpu_seconds"] is not None]
         return {
-            "cpu_seconds": round(sum(j["cpu_seconds"] for j in self.jobs.values()), 1),
-            "wall_seconds": round(sum(j["wall_seconds"] for j in self.jobs.values()), 1),
+            "cpu_seconds": round(sum(j["cpu_seconds"] for j in known), 1),
+            "wall_seconds": round(sum(j["wall_seconds"] for j in known), 1),
+            "unknown_jobs": len(self.jobs) - len(known),
         }
