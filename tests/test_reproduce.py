@@ -137,6 +137,7 @@ def test_tables_report_and_a_rerun_that_redoes_nothing(whole):
     assert set(timings["jobs"]) == {job.name for job in jobs}
     assert all(j["cpu_seconds"] > 0 for j in timings["jobs"].values())
     assert "the jobs' CPU time" in report and summary["cpu_seconds"] == timings["cpu_seconds"]
+    assert "## Where the time goes" in report and "| fixed | 1 |" in report
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "seed0" in p.parts}
     again = modsoccer(args)
     assert again.returncode == 0

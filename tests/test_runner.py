@@ -93,3 +93,25 @@ def test_timings_keep_each_jobs_first_seconds_and_mark_those_a_kill_lost(tmp_pat
     assert record["jobs"]["a"]["cpu_seconds"] == 4.0
     assert record["jobs"]["lost"]["cpu_seconds"] is None
     assert (record["cpu_seconds"], record["wall_seconds"], record["unknown_jobs"]) == (6.5, 16.0, 1)
+
+
+def test_timings_group_the_seconds_by_kind_of_job_across_seeds(tmp_path):
+    from modsoccer.experiments.job import Outcome
+    from modsoccer.experiments.timings import Timings
+
+    timings = Timings(tmp_path)
+    for name, cpu in (("seed0/modules/shoot", 30.0), ("seed1/modules/shoot", 10.0)):
+        timings(Outcome(name, True, {}, None, 2 * cpu, cpu))
+    timings(Outcome("seed0/fixed", True, {}, None, 20.0, 10.0))
+    timings(Outcome("seed1/fixed", True, {}, None, 0.1, 0.1, read_back=True))  # seconds lost
+    rows = {r["job"]: r for r in timings.by_kind()}
+    assert rows["modules/shoot"] == {
+        "job": "modules/shoot",
+        "runs": 2,
+        "cpu_seconds": 40.0,
+        "cpu_seconds_a_run": 20.0,
+        "share_pct": 80.0,
+    }
+    assert (rows["fixed"]["runs"], rows["fixed"]["cpu_seconds_a_run"]) == (2, 10.0)
+    assert "| modules/shoot | 2 | 40.0 | 20.0 | 80.0 |" in timings.markdown()
+    assert Timings(tmp_path / "empty").markdown() == []

@@ -229,10 +229,10 @@ def write(settings, out: Path, outcomes: dict[str, Outcome], seconds: float, wor
     ):
         figures.append(baseline_report.EFFICIENCY_PNG)
     deep = baseline_report.markdown(table1, evals, found, aggregate_rows, _table1_rows)
-    totals = Timings(out).totals()  # every job's, across the resumed invocations
-    cpu = totals["cpu_seconds"]
+    timings = Timings(out)  # every job's, across the resumed invocations
+    cpu = timings.totals()["cpu_seconds"]
     text = _markdown(
-        settings, table1, table2, differences, seconds, workers, failed, figures, deep, totals
+        settings, table1, table2, differences, seconds, workers, failed, figures, deep, timings
     )
     if hidden["comparison"]:
         text += _hidden_markdown(hidden)
@@ -373,9 +373,9 @@ def _figures(settings, out: Path) -> list[str]:
 
 
 def _markdown(
-    settings, table1, table2, differences, seconds, workers, failed, figures, deep=(), totals=None
+    settings, table1, table2, differences, seconds, workers, failed, figures, deep=(), timings=None
 ) -> str:
-    totals = totals or {"cpu_seconds": 0.0, "unknown_jobs": 0}
+    totals = timings.totals() if timings else {"cpu_seconds": 0.0, "unknown_jobs": 0}
     lines = [
         f"# Reproduction of Uchibe, Asada and Hosoda (1996), preset `{settings.name}`",
         "",
@@ -518,6 +518,8 @@ def _markdown(
             lines.append(f"- {column}: {interval[0]:+.1f} [{interval[1]:+.1f}, {interval[2]:+.1f}]")
     lines += ["", "## Orderings", ""]
     lines += orderings(table1)
+    if timings and timings.markdown():
+        lines += ["", *timings.markdown()]
     lines += ["", "## Figures", ""]
     for figure in figures:
         lines.append(f"![{figure}]({figure})" if figure.endswith(".png") else f"- {figure}")

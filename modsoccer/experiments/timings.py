@@ -62,3 +62,49 @@ class Timings:
             "wall_seconds": round(sum(j["wall_seconds"] for j in known), 1),
             "unknown_jobs": len(self.jobs) - len(known),
         }
+
+    def by_kind(self) -> list[dict]:
+        """Each kind of job (its name without the ``seed<S>/``), with how many of its runs are
+        recorded, their known CPU seconds in all and a run, and its share of the total.
+        """
+        kinds: dict[str, list[dict]] = {}
+        for name, job in self.jobs.items():
+            kinds.setdefault(name.split("/", 1)[-1], []).append(job)
+        total = self.totals()["cpu_seconds"] or 1.0
+        rows = []
+        for kind, jobs in kinds.items():
+            known = [j["cpu_seconds"] for j in jobs if j["cpu_seconds"] is not None]
+            cpu = sum(known)
+            rows.append(
+                {
+                    "job": kind,
+                    "runs": len(jobs),
+                    "cpu_seconds": round(cpu, 1),
+                    "cpu_seconds_a_run": round(cpu / len(known), 1) if known else None,
+                    "share_pct": round(100 * cpu / total, 1),
+                }
+            )
+        return sorted(rows, key=lambda r: -r["cpu_seconds"])
+
+    def markdown(self) -> list[str]:
+        """The report's section on where the jobs' CPU time went (none if nothing is known)."""
+        rows = self.by_kind()
+        if not self.totals()["cpu_seconds"]:
+            return []
+        lines = [
+            "## Where the time goes",
+            "",
+            f"CPU seconds by job, from `{TIMINGS}` (each job's own process, all its threads; a "
+            "loaded machine stretches wall seconds, not these). A job resumed after a kill counts "
+            "only its last invocation's seconds; one finished by a killed invocation counts none.",
+            "",
+            "| job | runs | CPU s in all | CPU s a run | share (%) |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for r in rows:
+            a_run = "–" if r["cpu_seconds_a_run"] is None else f"{r['cpu_seconds_a_run']:,.1f}"
+            lines.append(
+                f"| {r['job']} | {r['runs']} | {r['cpu_seconds']:,.1f} | {a_run} | "
+                f"{r['share_pct']:.1f} |"
+            )
+        return lines
