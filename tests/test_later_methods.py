@@ -32,7 +32,14 @@ from modsoccer.coordination.base import ModuleTables
 from modsoccer.coordination.decomposed_relearning import EmpathicRule
 from modsoccer.coordination.factory import build, learning_loop
 from modsoccer.coordination.learner import CoordinationSettings
-from modsoccer.coordination.methods import ALL_METHODS, LATER, METHODS, select_methods
+from modsoccer.coordination.methods import (
+    ALL_METHODS,
+    FIXED,
+    LATER,
+    LATER_FIXED,
+    METHODS,
+    select_methods,
+)
 from modsoccer.coordination.min_unhappiness import worst_unhappiness
 from modsoccer.coordination.module_learning import AlphaSchedule, module_discount, module_rows
 from modsoccer.coordination.negotiated_w import negotiate
@@ -272,12 +279,16 @@ def test_reproduce_plans_the_methods_it_is_given(tmp_path):
 
     settings = ReproduceSettings(seeds=1, methods="negotiated_w,w_learning")
     jobs = plan(settings, tmp_path)
-    assert [j.name for j in jobs] == ["seed0/fixed", "seed0/w_learning"]
+    assert [j.name for j in jobs] == ["seed0/later_fixed", "seed0/w_learning"]
     assert jobs[0].kwargs["methods"] == ["negotiated_w"]
     assert [j.name for j in plan(ReproduceSettings(seeds=1), tmp_path)][-2:] == [
         "seed0/relearning",
         "seed0/modular",
     ]
+    # The paper's fixed methods and the later ones in jobs of their own: their seconds apart.
+    grouped = {j.name: j for j in plan(ReproduceSettings(seeds=1, methods="all"), tmp_path)}
+    assert grouped["seed0/fixed"].kwargs["methods"] == list(FIXED)
+    assert grouped["seed0/later_fixed"].kwargs["methods"] == list(LATER_FIXED)
 
 
 def test_reproduce_refuses_an_unknown_method_in_one_line(tmp_path):

@@ -26,6 +26,7 @@ from modsoccer.coordination.methods import (
     ALL_LEARNERS,
     ALL_METHODS,
     BASELINES,
+    FIXED,
     LATER,
     LEARNERS,
     METHODS,
@@ -81,8 +82,8 @@ def method_results(
     learners = tuple(m for m in (*ALL_LEARNERS, *BASELINES) if m in methods)
     results: dict[str, list[dict | None]] = {m: [] for m in (*fixed_methods, *learners, *hidden)}
     for seed in range(seeds):
-        fixed = outcomes.get(f"seed{seed}/fixed")
-        for method in fixed_methods:
+        for method in fixed_methods:  # the paper's in seedS/fixed, the later in later_fixed
+            fixed = outcomes.get(f"seed{seed}/{'fixed' if method in FIXED else 'later_fixed'}")
             ok = fixed is not None and fixed.ok
             results[method].append(fixed.summary[method] if ok else None)
         for method in (*learners, *hidden):

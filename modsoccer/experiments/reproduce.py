@@ -29,8 +29,9 @@ from pathlib import Path
 
 from modsoccer.behaviours.spec import MODULES
 from modsoccer.coordination.methods import (
-    ALL_FIXED,
     ALL_LEARNERS,
+    FIXED,
+    LATER_FIXED,
     LEARNERS,
     METHODS,
     check_device,
@@ -93,16 +94,20 @@ def plan(settings: ReproduceSettings, out: Path) -> list[Job]:
             "episodes": settings.eval_episodes,
             **settings.evaluation(),
         }
-        chosen = [m for m in ALL_FIXED if m in settings.methods]
-        fixed = {
-            **common,
-            "methods": chosen,
-            "settings": {m: settings.method_settings(m) for m in chosen},
-            "out": str(where),
-        }
-        if chosen:
+        # The paper's fixed methods and the later ones in jobs of their own, so that each
+        # group's seconds are its own (timings.json; issue 22's time ratio).
+        for group, among in (("fixed", FIXED), ("later_fixed", LATER_FIXED)):
+            chosen = [m for m in among if m in settings.methods]
+            if not chosen:
+                continue
+            fixed = {
+                **common,
+                "methods": chosen,
+                "settings": {m: settings.method_settings(m) for m in chosen},
+                "out": str(where),
+            }
             done = tuple(str(where / m / EVALUATION) for m in chosen)
-            name = f"seed{seed}/fixed"
+            name = f"seed{seed}/{group}"
             jobs.append(Job(name, f"{JOBS}:evaluate_fixed_methods", fixed, tuple(after), done))
         for method in learners(settings):
             kwargs = {
