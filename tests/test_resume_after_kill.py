@@ -77,6 +77,20 @@ def test_a_finished_run_is_not_redone(tmp_path):
     assert json.loads(again.stdout)["env_steps"] >= 300
 
 
+def test_a_run_without_a_selection_killed_in_its_last_save_resumes_to_the_same_folder(tmp_path):
+    """A run with no final selection ends on one save: killed while that save's run.json is
+    written (its checkpoint already complete), it is written again, not saved once more, so
+    even its count of saves is the uninterrupted run's.
+    """
+    args = [a if a != "select_candidates=3" else "select_candidates=0" for a in TRAIN]
+    args[args.index("1500")] = "600"
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert modsoccer([*args, "--out", str(whole)]).returncode == 0
+    saves = json.loads((whole / RUN_JSON).read_text())["saves"]
+    kill_and_resume([*args, "--out", str(killed)], [f"write:run.json:{saves}"])
+    assert_same_outputs(whole, killed)
+
+
 def _saves(folder) -> int:
     from modsoccer.learning.checkpoint import load_checkpoint
     from modsoccer.learning.runfolder import SAVES_ARRAY

@@ -348,7 +348,11 @@ class LearningLoop:
         from tqdm import tqdm
 
         s = self.settings
-        if self.phase == DONE and runfolder.is_finished(self.out):
+        if self.phase == DONE:
+            if not runfolder.is_finished(self.out):
+                # A kill interrupted the last save (run.json behind its checkpoint): write that
+                # save's outputs again, as they were, so the folder is an uninterrupted run's.
+                self.save(again=True)
             return self.curve_row(-1)  # finished: never redone, not even rewritten
         start = time.perf_counter() - self.wall
         if self.phase == TRAIN:
@@ -377,8 +381,9 @@ class LearningLoop:
             self.save()
         if self.phase == SELECT:
             self._select()
-        self.wall = time.perf_counter() - start
-        self.save()
+            self.wall = time.perf_counter() - start
+            self.save()
+        # A DONE checkpoint is always the run's last save: a resume can tell it is complete.
         return self.curve_row(-1)
 
     def _boundary(self, start: float) -> None:
@@ -487,10 +492,12 @@ class LearningLoop:
         # In this order, so that a refusal names the seed before any setting.
         return {"spec": self.learner.spec(), "seed": self.seed, "settings": self.settings_record}
 
-    def save(self) -> None:
-        """Write the checkpoint, then best.npz, the curve and run.json from its state."""
+    def save(self, again: bool = False) -> None:
+        """Write the checkpoint, then best.npz, the curve and run.json from its state; with
+        ``again``, the last save once more (not counted as another).
+        """
         self.out.mkdir(parents=True, exist_ok=True)
-        self.saves += 1
+        self.saves += 0 if again else 1
         arrays = loop_arrays(self)
         meta = self._meta()
         save_checkpoint(
