@@ -519,8 +519,9 @@ def _markdown(
             lines.append(f"- {column}: {interval[0]:+.1f} [{interval[1]:+.1f}, {interval[2]:+.1f}]")
     lines += ["", "## Orderings", ""]
     lines += orderings(table1)
-    if timings and timings.markdown():
-        lines += ["", *timings.markdown()]
+    timing_lines = timings.markdown() if timings else []
+    if timing_lines:
+        lines += ["", *timing_lines]
     lines += ["", "## Figures", ""]
     for figure in figures:
         lines.append(f"![{figure}]({figure})" if figure.endswith(".png") else f"- {figure}")

@@ -378,6 +378,7 @@ class LearningLoop:
             # goes on to the next multiple, as an uninterrupted one does from here.
             self.next_eval = (self.steps // s.eval_every + 1) * s.eval_every
             self.phase = SELECT if s.select_candidates and self.candidates else DONE
+            self.wall = time.perf_counter() - start  # the last curve point's time included
             self.save()
         if self.phase == SELECT:
             self._select()
