@@ -19,8 +19,11 @@ import argparse
 import shutil
 from pathlib import Path
 
-TABLES = ("checkpoint.npz", "best.npz")
-EVALUATION = "evaluation.json"
+from modsoccer.coordination.runs import EVALUATION
+from modsoccer.io.atomic import PARTIAL_SUFFIX, atomic_path
+from modsoccer.learning.runfolder import BEST, CHECKPOINT, CURVE_PNG
+
+TABLES = (CHECKPOINT, BEST)
 
 
 def dropped(relative: Path, source: Path) -> bool:
@@ -28,7 +31,7 @@ def dropped(relative: Path, source: Path) -> bool:
     parts = relative.parts
     if not parts[0].startswith("seed") or parts[0] == "seed0":
         return False  # seed 0, and the experiment's own files
-    if parts[-1] == "curve.png":
+    if parts[-1] == CURVE_PNG:
         return True  # drawn again from curve.csv at a run's next save
     finished = len(parts) == 3 and (source / parts[0] / parts[1] / EVALUATION).is_file()
     return finished and parts[2] in TABLES
@@ -41,14 +44,13 @@ def pack(source: Path, target: Path) -> tuple[int, int]:
     copied = left_out = 0
     for path in sorted(p for p in source.rglob("*") if p.is_file()):
         relative = path.relative_to(source)
-        if dropped(relative, source) or path.name.endswith(".partial"):
+        if dropped(relative, source) or path.name.endswith(PARTIAL_SUFFIX):
             left_out += 1
             continue
         destination = target / relative
         destination.parent.mkdir(parents=True, exist_ok=True)
-        partial = destination.with_name(f".{destination.name}.partial")
-        shutil.copy2(path, partial)
-        partial.replace(destination)
+        with atomic_path(destination) as tmp:
+            shutil.copy2(path, tmp)
         copied += 1
     return copied, left_out
 
