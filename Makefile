@@ -21,6 +21,8 @@ $(STAMP): pyproject.toml $(LOCK)
 	@# ray: modsoccer sweep's cluster backend, tested here (an 81 MB wheel, ~290 MB installed)
 	$(BIN)/pip install -q --require-hashes -r $(LOCK)
 	$(BIN)/pip install -q --no-deps --no-build-isolation -e .
+	@# the numba kernels' cache, made once here rather than by every first process that needs it
+	$(BIN)/python scripts/compile_kernels.py
 	@touch $(STAMP)
 
 setup: $(STAMP)
@@ -73,9 +75,10 @@ run: $(STAMP)
 	$(BIN)/modsoccer video --run $(OUT)/quick/seed0 --method modular --task shoot_avoid --seed 0 --episodes 1 --out $(OUT)/modular.mp4
 	@echo "report: $(OUT)/quick/report.md (tables: $(OUT)/quick/table1.csv, table2.csv); video: $(OUT)/modular.mp4"
 
-# One worker a core (pytest-xdist), each test file on one worker so that its fixtures are made once.
+# One worker a core (pytest-xdist), each test file on one worker so that its fixtures are made
+# once; files in tests/conftest.py's order (the slowest first), not xdist's (most tests first).
 test: $(STAMP)
-	$(BIN)/python -m pytest -n auto --dist loadfile
+	$(BIN)/python -m pytest -n auto --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)
 	$(BIN)/modsoccer bench --json

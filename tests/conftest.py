@@ -10,6 +10,27 @@ import pytest
 import modsoccer
 from modsoccer.tasks import StartSettings
 
+# The files that take minutes, slowest first (measured: `pytest --durations`, summed by file):
+# `make test` runs one file a worker in collection order, so a long file that starts last holds
+# the suite's end while the other worker idles. Longest first keeps the end even.
+SLOWEST_FIRST = (
+    "test_reproduce.py",
+    "test_resume_after_kill.py",
+    "test_notebooks.py",
+    "test_sweep.py",
+    "test_bench.py",
+    "test_hidden_order.py",
+    "test_training.py",
+    "test_later_methods.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Order the slowest files first, the others after them as collected (a stable sort)."""
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 # The ball on the goal axis 1.5 m ahead of a car at the centre, which faces the target goal.
 CENTRE_START = StartSettings(
     ball_goal_distance=(0.3, 0.3),
