@@ -57,22 +57,27 @@ def agreement(
     steps: int = 100,
     vision: str = "fixed",
     chase_share: float = 0.5,
+    fit_goal: bool = False,
 ) -> dict:
     """Per-object state agreement (%) of vision under ``prof`` with the ground truth.
 
     Each step follows the scripted chase policy with probability ``chase_share`` and a random
     primitive otherwise (as :func:`modsoccer.experiments.diagnostics.compare` does).
+    ``fit_goal``: the goal's blob from its fitted pose (:mod:`modsoccer.perception.goal_pose`).
 
     Returns:
-        ``{"profile", "vision", "frames", "agreement": {object: %}, "all": %}``.
+        ``{"profile", "vision", "frames", "agreement": {object: %}, "all": %}``; with
+        ``fit_goal``, also ``"goal_fit"``: frames fitted, and those that kept the mask's blob,
+        by reason.
     """
     prof = profiles.profile(prof)
     same = dict.fromkeys(OBJECTS, 0)
     together = frames = 0
+    fits = {"fitted": 0, "fallback": {}}
     for seed in seeds:
         env = modsoccer.load("shoot_avoid", seed=seed)
         gap = reality.attach(env, prof)
-        perceive = adaptive.perceiver(vision, env)
+        perceive = adaptive.perceiver(vision, env, fit_goal=fit_goal)
         projector = Projector(env)
         policy = mixed_policy(np.random.default_rng(seed), chase_share)
         for _ in range(episodes):
@@ -99,14 +104,22 @@ def agreement(
                     break
                 timestep = env.step(policy(timestep.observation))
         env.close()
+        stats = getattr(getattr(perceive, "goal_fit", None), "stats", None)
+        if stats is not None:
+            fits["fitted"] += stats.fitted
+            for why, n in stats.fallback.items():
+                fits["fallback"][why] = fits["fallback"].get(why, 0) + n
     pct = {k: 100.0 * v / frames for k, v in same.items()}
-    return {
+    result = {
         "profile": prof.name,
         "vision": vision,
         "frames": frames,
         "agreement": pct,
         "all": 100.0 * together / frames,
     }
+    if fit_goal:
+        result["goal_fit"] = fits
+    return result
 
 
 def method_folders(experiment: str | Path, methods: tuple[str, ...] | None = None) -> list[Path]:
@@ -352,6 +365,12 @@ def add_parser(subparsers) -> None:
         default="fixed",
         help="fixed, adaptive, or calibrated (per episode, from its first labelled frames)",
     )
+    p.add_argument(
+        "--fit-goal",
+        action="store_true",
+        help="agreement, adaptive or calibrated vision: the goal's blob from its pose fitted "
+        "to the frame (perception/goal_pose.py)",
+    )
     p.add_argument("--experiment", help="methods: a modsoccer reproduce folder")
     p.add_argument("--methods", default=None, help="methods: names separated by commas")
     p.add_argument("--episodes", type=int, default=None, help="episodes (a run, or a seed)")
@@ -424,12 +443,21 @@ def _agreement_command(args, worlds: list[str]) -> dict:
         prof = profiles.profile(world)
         parts = [prof] + ([prof.only(n) for n in prof.names()] if args.each else [])
         for part in parts:
-            r = agreement(part, tuple(args.seeds), args.episodes or 2, args.steps, args.vision)
+            r = agreement(
+                part,
+                tuple(args.seeds),
+                args.episodes or 2,
+                args.steps,
+                args.vision,
+                fit_goal=args.fit_goal,
+            )
             r["of"] = prof.name
             rows.append(r)
             if not args.json:
                 cells = " ".join(f"{k}={v:.1f}" for k, v in r["agreement"].items())
                 print(f"{r['profile']}: {cells} all={r['all']:.1f} ({r['frames']} frames)")
+                if "goal_fit" in r:
+                    print(f"  goal fit: {r['goal_fit']}")
     return {"vision": args.vision, "rows": rows}
 
 

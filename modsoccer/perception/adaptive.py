@@ -38,7 +38,7 @@ import cv2
 import numpy as np
 
 from modsoccer.errors import UsageError
-from modsoccer.perception import unmix, vision
+from modsoccer.perception import goal_pose, unmix, vision
 from modsoccer.perception.percept import Percept
 from modsoccer.perception.vision import ColourRange, VisionSettings
 from modsoccer.tasks.camera import camera, render, segmentation_masks
@@ -95,6 +95,7 @@ def adaptive_masks(
     settings: VisionSettings = ADAPTIVE,
     hsv: np.ndarray | None = None,
     fitted: dict[str, ColourRange | None] | None = None,
+    shares: dict | None = None,
 ) -> dict:
     """uint8 (0/255) masks per object of :data:`vision.OBJECTS`, thresholds adapted to the
     frame (see the module's docstring).
@@ -104,6 +105,8 @@ def adaptive_masks(
         settings: The thresholds of the first pass.
         hsv: The frame's :func:`corrected_hsv`, if known.
         fitted: Per object, a box that replaces both passes (:class:`Calibrated`'s).
+        shares: Filled, if given, with the share map of each unmixed object
+            (:func:`unmix.refine_with_shares`), which :mod:`goal_pose` fits to.
     """
     hsv = corrected_hsv(image) if hsv is None else hsv
     out = {}
@@ -121,7 +124,11 @@ def adaptive_masks(
             mask = _in_range(hsv, tight)
         if name in OPENED:  # a fitted box's mask too: the rims chroma paints yellow stay
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _KERNEL)
-        out[name] = unmix.refine(image, mask) if name in UNMIXED else mask
+        if name in UNMIXED:
+            mask, share = unmix.refine_with_shares(image, mask)
+            if shares is not None:
+                shares[name] = share
+        out[name] = mask
     return out
 
 
@@ -259,9 +266,11 @@ class Calibrated:
         }
         self._labelled = []
 
-    def masks(self, image: np.ndarray) -> dict:
-        """uint8 masks per object: the fitted boxes where there are, else adaptive's."""
-        return adaptive_masks(image, self.settings, fitted=self.ranges)
+    def masks(self, image: np.ndarray, shares: dict | None = None) -> dict:
+        """uint8 masks per object: the fitted boxes where there are, else adaptive's
+        (``shares``: see :func:`adaptive_masks`).
+        """
+        return adaptive_masks(image, self.settings, fitted=self.ranges, shares=shares)
 
     def __call__(self, image: np.ndarray) -> Percept:
         """What the robot sees in one frame, with the episode's calibration."""
@@ -279,8 +288,17 @@ def _agreement(masks: dict, labels: dict) -> float:
     return total
 
 
-def calibrated_perceiver(env, frames: int = CALIBRATION_FRAMES, lag: int = 3):
-    """A function ``timestep -> Percept`` of :class:`Calibrated` vision on ``env``.
+def _fitted_percept(fit: goal_pose.GoalFit, image: np.ndarray, masks: dict, shares: dict):
+    """Vision's percept with the goal's blob from its fitted pose (:mod:`goal_pose`)."""
+    percept = vision.percept_from_masks(masks, image.shape[1], image.shape[0], ADAPTIVE)
+    return percept._replace(goal=fit.blob(image, masks, shares["goal"], percept.goal))
+
+
+def calibrated_perceiver(
+    env, frames: int = CALIBRATION_FRAMES, lag: int = 3, fit_goal: bool = False
+):
+    """A function ``timestep -> Percept`` of :class:`Calibrated` vision on ``env``; with
+    ``fit_goal``, the goal's blob from its pose fitted to the frame (:mod:`goal_pose`).
 
     The labels of a calibration frame are MuJoCo's segmentation of the robot camera (its pose
     and field of view as this episode mounted them), rendered as the frame arrives: privileged
@@ -291,12 +309,15 @@ def calibrated_perceiver(env, frames: int = CALIBRATION_FRAMES, lag: int = 3):
     calibrated = Calibrated(frames)
     recent: deque = deque(maxlen=lag)
     held = {"physics": None, "camera": None}
+    fit = goal_pose.GoalFit(env, calibrated.settings) if fit_goal else None
 
     def perceive(timestep) -> Percept:
         image = timestep.observation["camera"]
         if timestep.first():
             calibrated.reset()
             recent.clear()
+            if fit is not None:
+                fit.reset()
         if calibrated.calibrating:
             if env.physics is not held["physics"]:  # one renderer per physics
                 held["physics"] = env.physics
@@ -305,8 +326,31 @@ def calibrated_perceiver(env, frames: int = CALIBRATION_FRAMES, lag: int = 3):
             recent.append(segmentation_masks(render(held["camera"], segmentation=True), geoms))
             loose = adaptive_masks(image)
             calibrated.calibrate(image, max(recent, key=lambda lab: _agreement(loose, lab)))
-        return calibrated(image)
+        if fit is None:
+            return calibrated(image)
+        shares: dict = {}
+        return _fitted_percept(fit, image, calibrated.masks(image, shares), shares)
 
+    perceive.goal_fit = fit  # its counts of fits and fallbacks
+    return perceive
+
+
+def adaptive_perceiver(env, fit_goal: bool = False):
+    """A function ``timestep -> Percept`` of adaptive vision; with ``fit_goal`` and ``env``,
+    the goal's blob from its pose fitted to the frame (:mod:`goal_pose`).
+    """
+    fit = goal_pose.GoalFit(env, ADAPTIVE) if fit_goal else None
+
+    def perceive(timestep) -> Percept:
+        image = timestep.observation["camera"]
+        if fit is None:
+            return extract_adaptive(image)
+        if timestep.first():
+            fit.reset()
+        shares: dict = {}
+        return _fitted_percept(fit, image, adaptive_masks(image, shares=shares), shares)
+
+    perceive.goal_fit = fit
     return perceive
 
 
@@ -322,13 +366,19 @@ def extractor(mode: str = "fixed"):
     return vision.extract if mode == "fixed" else extract_adaptive
 
 
-def perceiver(mode: str = "fixed", env=None):
+def perceiver(mode: str = "fixed", env=None, fit_goal: bool = False):
     """A function ``timestep -> Percept`` for the vision ``mode``; ``calibrated`` needs the
-    environment whose segmentation labels its calibration frames.
+    environment whose segmentation labels its calibration frames. ``fit_goal`` (adaptive and
+    calibrated, with ``env``): the goal's blob from its fitted pose (:mod:`goal_pose`; off by
+    default, as it measured below the mask's, docs/decisions.md).
     """
     extract = extractor(mode)
     if mode == "calibrated":
         if env is None:
             raise UsageError("calibrated vision needs the environment to label its frames")
-        return calibrated_perceiver(env)
+        return calibrated_perceiver(env, fit_goal=fit_goal)
+    if fit_goal and mode == "adaptive":
+        if env is None:
+            raise UsageError("fitting the goal's pose needs the environment's model")
+        return adaptive_perceiver(env, fit_goal=True)
     return lambda timestep: extract(timestep.observation["camera"])

@@ -32,8 +32,10 @@ _KERNEL = np.ones((3, 3), np.uint8)
 
 
 @numba.njit(cache=True)
-def _shares(image, goal, band, outside, reach, min_contrast, out):
-    """Decide each band pixel of ``out`` by its goal share against its best background."""
+def _shares(image, goal, band, outside, reach, min_contrast, out, share_out):
+    """Decide each band pixel of ``out`` by its goal share against its best background, and
+    write that share to ``share_out`` (left as it is where no background tells one).
+    """
     height, width = out.shape
     for y in range(height):
         for x in range(width):
@@ -63,6 +65,7 @@ def _shares(image, goal, band, outside, reach, min_contrast, out):
                         best, share = res, a
             if share >= 0.0:
                 out[y, x] = 255 if share >= 0.5 else 0
+                share_out[y, x] = share
 
 
 def refine(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -75,9 +78,24 @@ def refine(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     Returns:
         A new uint8 mask (0/255); ``mask`` itself where it is empty.
     """
+    return refine_with_shares(image, mask)[0]
+
+
+def refine_with_shares(image: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`refine`'s mask, and the goal share map it was decided by.
+
+    Args:
+        image: The (H, W, 3) uint8 RGB frame.
+        mask: The goal's (H, W) uint8 mask, nonzero = goal.
+
+    Returns:
+        ``(mask, shares)``: the refined uint8 mask (``mask`` itself where it is empty) and an
+        (H, W) float32 map, each band pixel's goal share in [0, 1] where a background told
+        one, elsewhere 1 inside the refined mask and 0 outside.
+    """
     x, y, w, h = cv2.boundingRect(mask)
     if w == 0:
-        return mask
+        return mask, np.zeros(mask.shape, np.float32)
     # Only the mask's surroundings: every window a band pixel reads lies within this margin.
     margin = WINDOW // 2 + REACH + 1
     height, width = mask.shape
@@ -93,7 +111,10 @@ def refine(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     goal /= np.maximum(weight, 1e-6)[..., None]
     band = (dilated > eroded) & (weight > 0)
     part = m * np.uint8(255)
-    _shares(crop, goal, band, dilated == 0, REACH, MIN_CONTRAST, part)
+    share = m.astype(np.float32)
+    _shares(crop, goal, band, dilated == 0, REACH, MIN_CONTRAST, part, share)
     out = np.zeros_like(mask)
     out[y0:y1, x0:x1] = part
-    return out
+    shares = np.zeros(mask.shape, np.float32)
+    shares[y0:y1, x0:x1] = share
+    return out, shares
