@@ -1,28 +1,32 @@
-"""The goal's blob from its pose fitted to the image (issue 24): measured as the ground truth
-measures it.
+"""The goal's blob from its pose fitted to the image (issue 24): an experiment, measured
+below the mask's blob and so off by default (``--fit-goal``; docs/decisions.md, "Remedy (a):
+the goal's pose fitted to the image").
 
 The goal's state reads its area and the heights of its outermost two columns, and those heights
 are ill-conditioned: where a slanted side crosses a column, a quarter-pixel error in the edge
 changes the column's extent by several rows, and JPEG's chroma bleed and blur move the edge by
-that much. The goal is fixed in the world, so what the image must tell is only where the
-camera stands: its position on the carpet, its yaw and (the profile may have tilted it) its
-tilt; its height and field of view are the model's nominal ones. :class:`GoalFit` finds that
-pose by least squares between an anti-aliased silhouette of the goal's boxes (each box's
-projected hull, a pixel's coverage ``0.5 + d`` at signed distance ``d`` from its outline,
-clipped to [0, 1]) and the goal share map colour unmixing gives (:mod:`unmix`), the
-straight sides fitted over their whole length rather than read off two columns. The blob is
-then measured on the goal drawn at that pose by the projected path's own rasteriser
-(:class:`~modsoccer.perception.projection.Projector`, the goal alone), less the pixels where
-vision sees the ball or the keeper, with vision's measurement: so area and edge heights come
-from a silhouette with exact, straight edges, as the ground truth's do.
+that much. The goal is fixed in the world, so what the image must tell is where the camera
+stands: its position on the carpet and its yaw, and its tilt and roll (the profile tilts it;
+the car rolls as it turns); its height and field of view are the model's nominal ones.
+:class:`GoalFit` finds that pose by Levenberg-Marquardt between an anti-aliased silhouette of
+the goal's boxes (each box cut by the near plane and its projected hull drawn, a pixel's
+coverage ``0.5 + d`` at signed distance ``d`` from the outline, clipped to [0, 1]) and the
+goal share map colour unmixing gives (:mod:`unmix`), pixels the ball, the keeper or its black
+wheels may hide left out. The blob is then measured, with vision's measurement, on the goal
+drawn at that pose by the projected path's own rasteriser
+(:class:`~modsoccer.perception.projection.Projector`, the goal alone), less the pixels of the
+ball and keeper, and less those inside the silhouette near them that do not show the goal.
 
-Each fit starts from the previous frame's pose (the car moves 5 cm and 8 degrees a step at
-most), or, after a reset or a poor fit, from the best of a coarse grid of poses round the goal
-that centre it where the blob is. Where the fit stays poor (the fitted silhouette's overlap
-with the observed mask under :data:`MIN_IOU`), the goal is too small to fit
-(:data:`MIN_AREA`), or the camera is nearly in the goal (a corner behind the near plane), the
-blob measured on the mask is kept. On flat colours the mask is the silhouette: the fit is not
-needed there, and :func:`binary` says when a share map has no mixed pixel to fit.
+Each frame's fit starts from the previous frame's pose and from the best few of a coarse grid
+of poses round the goal, each turned to centre it where the blob is; the least cost wins. The
+mask's blob is kept where the fitted silhouette's overlap with the observed mask is under
+:data:`MIN_IOU`, where the goal is small (:data:`MIN_AREA`), and on flat colours, where the
+mask is the silhouette (:func:`binary`).
+
+Why it measured below the mask: at 128 x 112 the goal's silhouette is nearly the same from
+poses far apart (fits of equal cost 0.5-1.5 m from the camera), and those poses differ exactly
+in the outer columns' extents; started at the true pose with the true camera the fit still
+loses 3-4 points of the true pose's raster.
 """
 
 from __future__ import annotations
@@ -48,11 +52,8 @@ FINE_RAMP = 1.0  # the second pass's
 RAMP = 2.5  # the first pass's edge ramp (pixels): a wider basin
 ITERATIONS = 12  # Levenberg-Marquardt steps a pass
 BLACK = 50  # brightest channel below this: the keeper's black wheels, not the field
-BINARY_TARGET = False  # fit to the refined mask rather than the share map
-BLUR = 0.0  # sigma (pixels) of the blur the model silhouette is compared through
 MARGIN = 8  # pixels round the blob's box that the fit reads
 STARTS = 3  # grid poses the fit starts from, besides the previous frame's
-SEARCH_ALWAYS = True  # search the grid on every frame, not only after a reset or failure
 MIN_AHEAD = -0.1  # m: the camera stands no further behind the goal's centre (in its mouth)
 # Finite-difference steps of x, y (m), yaw, tilt and roll (rad): about a quarter pixel at 2 m.
 STEPS = np.array([0.005, 0.005, 0.002, 0.002, 0.002])
@@ -330,8 +331,7 @@ class GoalFit:
         if ahead < MIN_AHEAD:
             return None
         _coverage(params, self._corners, self._camera, x0, y0, ramp, buf)
-        model = buf if BLUR <= 0 else cv2.GaussianBlur(buf, (0, 0), BLUR)
-        r = ((model - target) * weight).ravel()
+        r = ((buf - target) * weight).ravel()
         return np.append(r, [(params[3] - self._tilt) / TILT_PRIOR, params[4] / ROLL_PRIOR])
 
     def _solve(self, params, target, weight, x0, y0, ramp, buf):
@@ -421,16 +421,16 @@ class GoalFit:
         x, y, w, h = blob.bbox
         x0, y0 = max(x - MARGIN, 0), max(y - MARGIN, 0)
         x1, y1 = min(x + w + MARGIN, width), min(y + h + MARGIN, height)
-        source = shares if not BINARY_TARGET else (masks["goal"] > 0).astype(np.float32)
-        target = source[y0:y1, x0:x1].astype(np.float64)
+        target = shares[y0:y1, x0:x1].astype(np.float64)
         cover = cv2.dilate(hidden.view(np.uint8), np.ones((3, 3), np.uint8))[y0:y1, x0:x1]
         weight = 1.0 - cover.astype(np.float64)
         buf = np.empty(target.shape)
         # The previous frame's pose and the grid's best: the fit's least cost wins.
         starts = [] if self._last is None else [self._last]
-        if self._last is None or SEARCH_ALWAYS:
-            self.stats.searched += 1
-            starts += self._grid(blob, target, weight, x0, y0, buf)
+        # The grid on every frame: equal silhouettes come from poses far apart, and the last
+        # pose alone drifts into the wrong one (82.2 % against 87.9 on lab's seeds 0-2).
+        self.stats.searched += 1
+        starts += self._grid(blob, target, weight, x0, y0, buf)
         result = None
         for start in starts:
             coarse = self._solve(start, target, weight, x0, y0, RAMP, buf)
