@@ -1,7 +1,7 @@
 """Compile the package's numba kernels once, into their on-disk cache (``__pycache__`` beside
 each source), by driving every path that calls them: the projected and camera perceptions of
-``shoot_avoid`` (fixed, adaptive and calibrated vision, a perturbed camera frame), the native
-physics step and the ARMA order selection.
+``shoot_avoid`` (fixed, adaptive and calibrated vision, a perturbed camera frame, the goal's
+pose fitted to the image), the native physics step and the ARMA order selection.
 
 Run by ``make setup`` after the install. Without it the first processes to need a kernel
 compile it at the same time: ``make test``'s two workers and the processes their tests spawn
@@ -16,13 +16,18 @@ import time
 import numpy as np
 
 from modsoccer.hidden.order import select_order
+from modsoccer.perception import adaptive
 from modsoccer.perception.switch import open_env
 from modsoccer.states import shoot_avoid_space
 
 
-def _drive(perception: str, vision: str = "fixed", profile: str | None = None) -> None:
+def _drive(
+    perception: str, vision: str = "fixed", profile: str | None = None, fit_goal: bool = False
+) -> None:
     """A reset and one step of each primitive through one perception."""
     env, perceive = open_env("shoot_avoid", 0, perception, profile=profile, vision=vision)
+    if fit_goal:
+        perceive = adaptive.perceiver(vision, env, fit_goal=True)
     space = shoot_avoid_space()
     space.encode(perceive(env.reset()))
     for action in range(7):
@@ -37,6 +42,7 @@ def main() -> None:
     _drive("projected", profile="clean,latency=1:1")
     for vision in ("fixed", "adaptive", "calibrated"):
         _drive("camera", vision, profile="lab")
+    _drive("camera", "adaptive", profile="lab", fit_goal=True)
     select_order(np.random.default_rng(0).standard_normal(200), 3)
     print(f"numba kernels compiled or found cached: {time.process_time() - start:.1f} CPU s")
 
