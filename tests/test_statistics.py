@@ -124,3 +124,13 @@ def test_a_curve_that_rises_then_stays_converged_where_it_entered_its_final_inte
     assert final_level([40.0, 45.0, 60.0, 60.0, 60.0], 10) == (NOT_LEARNED, None)
     # Unmeasured points are left out.
     assert final_level([None, 35.0, float("nan"), 60.0, 61.25], 80) == (CONVERGED, 3)
+
+
+def test_a_curve_that_falls_to_zero_is_dated_like_any_other():
+    # Q-decomposition's curves in the paper preset end at 0 %: in floating point the Wilson
+    # bound at 0 came out 3e-16, so the last point fell outside its own interval and the
+    # report failed with an IndexError. The interval at 0 % (80 episodes) is 0-4.6 %.
+    assert proportion_interval(0.0, 80)[0] == 0.0
+    assert proportion_interval(100.0, 80)[1] == 100.0
+    assert final_level([40.0, 20.0, 2.5, 0.0, 1.25, 0.0], 80) == (CONVERGED, 2)
+    assert final_level([40.0, 20.0, 10.0, 0.0], 80) == (NOT_CONVERGED, None)

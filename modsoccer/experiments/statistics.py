@@ -214,7 +214,9 @@ def proportion_interval(pct: float, n: int, confidence: float = CONFIDENCE) -> t
     p = pct / 100.0
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return 100.0 * (centre - half), 100.0 * (centre + half)
+    # Wilson's interval always holds the measured rate, but at 0 % (or 100 %) centre and half
+    # are equal only in exact arithmetic: rounding would put the rate outside its own interval.
+    return min(pct, 100.0 * (centre - half)), max(pct, 100.0 * (centre + half))
 
 
 CONVERGED, NOT_LEARNED, NOT_CONVERGED = "converged", "not learned", "not converged"
