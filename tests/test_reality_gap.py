@@ -13,6 +13,7 @@ import pytest
 from dm_control.rl.control import PhysicsError
 
 import modsoccer
+from modsoccer.behaviours.training import ModuleLearner, TrainSettings
 from modsoccer.cli import main
 from modsoccer.control.scripted import mixed_policy
 from modsoccer.coordination.learner import CoordinationSettings, Evaluator
@@ -21,6 +22,7 @@ from modsoccer.experiments import reality_gap
 from modsoccer.experiments.presets import ReproduceSettings
 from modsoccer.experiments.reality_gap import paired_ratio
 from modsoccer.experiments.statistics import Episodes
+from modsoccer.learning.loop import Seeds
 from modsoccer.perception import adaptive, profiles, reality
 from modsoccer.perception.switch import open_env
 from modsoccer.tasks.camera import render, segmentation_masks
@@ -272,6 +274,24 @@ def test_domain_randomisation_is_checked_against_the_perception():
         CoordinationSettings(randomise={"noise": [1, 2]}).check()
     with pytest.raises(UsageError):
         CoordinationSettings(randomise={"gravity": [0, 1]})
+
+
+def test_a_module_learns_in_the_randomised_world_and_is_evaluated_in_the_clean_one():
+    settings = TrainSettings(module="avoid", randomise={"keeper_speed": [1.5, 1.5]})
+    settings.check()
+    assert settings.randomise == {"keeper_speed": [1.5, 1.5]}
+    learner = ModuleLearner(settings, Seeds.of(0))
+    learning, evaluating = learner.macro.env, learner._env(1).env
+    nominal = evaluating.task.settings.keeper.speed
+    learning.reset()
+    evaluating.reset()
+    assert learning.task.settings.keeper.speed == pytest.approx(1.5 * nominal)
+    assert evaluating.task.settings.keeper.speed == nominal
+    with pytest.raises(UsageError, match="projected perception renders no image"):
+        TrainSettings(module="avoid", randomise={"jpeg": [60, 90]}).check()
+    TrainSettings(module="avoid", perception="camera", randomise={"jpeg": [60, 90]}).check()
+    with pytest.raises(UsageError):
+        TrainSettings(module="shoot", randomise={"gravity": [0, 1]})
 
 
 def test_the_projected_path_delays_its_percepts_as_the_camera_its_frames():

@@ -39,7 +39,14 @@ from modsoccer.io.atomic import json_default
 from modsoccer.learning import runfolder
 from modsoccer.learning.loop import Learner, LearningLoop, LoopSettings, Seeds
 from modsoccer.learning.qtable import QTable
-from modsoccer.perception.switch import check_perception, keeper_changes, world_changes
+from modsoccer.perception import profiles
+from modsoccer.perception.switch import (
+    check_perception,
+    check_profile,
+    keeper_changes,
+    randomise_changes,
+    world_changes,
+)
 from modsoccer.states import StateSettings
 from modsoccer.tasks import StartSettings
 from modsoccer.world.actions import ACTIONS
@@ -88,6 +95,11 @@ class TrainSettings(LoopSettings):
             (``--set states.shooting=ball_goal``). A shooter's run records its shooting space
             (``shooting``) even when it is the default's, so that a later default does not
             change what the run means.
+        randomise: Domain randomisation of the learning episodes (issue 24): perturbation ->
+            ``[low, high]`` (:mod:`modsoccer.perception.profiles`), drawn per episode; with
+            ``projected`` perception only those it can take (the world's, the camera's pose
+            and field of view, latency). The curve's and the selection's evaluations are not
+            randomised. Empty: none.
 
     Why the defaults are what they are (a decaying learning rate, exploration down to 0, the
     set-aside of stalled actions, the modules' final selection): ``docs/decisions.md``.
@@ -102,10 +114,12 @@ class TrainSettings(LoopSettings):
     keeper: dict[str, Any] = field(default_factory=dict)
     world: dict[str, Any] = field(default_factory=dict)
     states: dict[str, Any] = field(default_factory=dict)
+    randomise: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "keeper", keeper_changes(self.keeper))
         object.__setattr__(self, "world", world_changes(self.world))
+        object.__setattr__(self, "randomise", randomise_changes(self.randomise))
         changes = state_changes(self.states)
         if self.module == "shoot" and "shooting" not in changes:
             changes = {"shooting": StateSettings().shooting, **changes}
@@ -123,6 +137,10 @@ class TrainSettings(LoopSettings):
             raw["hidden"] = hidden_settings_from_dict(raw["hidden"])
         raw["states"] = run_states(raw)  # runs made before the line image have none
         return cls(**raw)
+
+    def check(self) -> None:  # noqa: D102
+        super().check()
+        check_profile(check_perception(self.perception), profiles.from_ranges(self.randomise))
 
 
 # Where a module's training differs from :class:`TrainSettings`' defaults. The avoider's score
@@ -208,7 +226,7 @@ class ModuleLearner(Learner):
         self.gamma = self.module.gamma
         self.scores_collisions = self.module.success_event is None
         self.episode_seconds = settings.episode_seconds or self.module.episode_seconds
-        self.macro = self._env(seeds.env)
+        self.macro = self._env(seeds.env, randomised=True)
         n, n_actions = self.macro.space.n, self.macro.env.action_spec().num_values
         h = settings.hidden
         self.q = QTable(n, n_actions, history=h.history if h.enabled else 0)
@@ -219,7 +237,10 @@ class ModuleLearner(Learner):
         self.window: list[bool] = []
         self._apply_stage()
 
-    def _env(self, seed: int):
+    def _env(self, seed: int, randomised: bool = False):
+        """The module's environment; ``randomised``: the learning one, whose episodes draw
+        the run's domain randomisation (evaluations see the world as it is).
+        """
         s = self.settings
         return module_env(
             self.module,
@@ -230,6 +251,7 @@ class ModuleLearner(Learner):
             keeper=s.keeper,
             states=s.states,
             world=s.world,
+            profile=profiles.from_ranges(s.randomise) if randomised and s.randomise else None,
         )
 
     def spec(self) -> dict:  # noqa: D102

@@ -27,6 +27,7 @@ from modsoccer.perception.switch import (
     check_profile,
     keeper_changes,
     open_env,
+    randomise_changes,
     world_changes,
 )
 from modsoccer.states import reads_lines, shoot_avoid_space
@@ -85,8 +86,7 @@ class CoordinationSettings(LoopSettings):
         object.__setattr__(self, "keeper", keeper_changes(self.keeper))
         object.__setattr__(self, "world", world_changes(self.world))
         # Checked and typed, as a run records it: an unknown name is refused here.
-        ranges = profiles.from_ranges(self.randomise).ranges
-        object.__setattr__(self, "randomise", {n: [lo, hi] for n, lo, hi in ranges})
+        object.__setattr__(self, "randomise", randomise_changes(self.randomise))
 
     def check(self) -> None:  # noqa: D102
         super().check()

@@ -97,6 +97,16 @@ def world_changes(changes: Mapping[str, Any] | None) -> dict[str, Any]:
     return out
 
 
+def randomise_changes(ranges: Mapping[str, Any] | None) -> dict[str, list[float]]:
+    """Domain randomisation's ``ranges`` (perturbation -> ``[low, high]``) checked and typed, as
+    a run records them (:func:`modsoccer.perception.profiles.from_ranges`).
+
+    Raises:
+        UsageError: An unknown perturbation or a bad range, in one line.
+    """
+    return {n: [lo, hi] for n, lo, hi in profiles.from_ranges(dict(ranges or {})).ranges}
+
+
 def check_profile(perception: str, spec: str | Profile | None) -> Profile:
     """The reality-gap profile ``spec`` names (:func:`modsoccer.perception.profiles.profile`),
     checked against ``perception``.
