@@ -347,6 +347,36 @@ def test_the_table_pairs_each_world_with_the_clean_camera(tmp_path):
     assert main(["gap", "table", "--result", str(tmp_path / "missing.json")]) == 2
 
 
+def test_tables_learned_with_randomisation_are_told_apart_from_the_clean_ones(tmp_path):
+    # A reproduce folder whose coordinator learned clean, over a module that learned
+    # randomised: its evaluation is labelled randomised, and so is the gap result of it.
+    module = tmp_path / "seed0" / "modules" / "shoot"
+    module.mkdir(parents=True)
+    (module / "run.json").write_text(json.dumps({"settings": {"randomise": {"tilt": [-2, 2]}}}))
+    folder = tmp_path / "seed0" / "only_shooting"
+    folder.mkdir()
+    elsewhere = str(tmp_path / "moved" / "shoot")  # where it was made: read beside it instead
+    evaluation = {"modules": {"shoot": elsewhere}, "settings": {"perception": "projected"}}
+    (folder / "evaluation.json").write_text(json.dumps(evaluation))
+    assert reality_gap.learned_randomised(folder)
+    (module / "run.json").write_text(json.dumps({"settings": {"randomise": {}}}))
+    assert not reality_gap.learned_randomised(folder)
+    learner = {"modules": {}, "settings": {"randomise": {"tilt": [-2, 2]}}}
+    assert reality_gap.learned_randomised(folder, learner)
+
+    result = _result("fixed", {"clean": [_per([1, 0], [1, 1])], "lab": [_per([1, 1], [1, 1])]})
+    merged = reality_gap.merge([_written(tmp_path / "clean.json", result)])
+    assert set(merged) == {"clean", "lab"}
+    result["randomised"] = ["modular"]
+    merged = reality_gap.merge([_written(tmp_path / "dr.json", result)])
+    assert set(merged) == {"clean / randomised", "lab / randomised"}
+
+
+def _written(path, result: dict):
+    path.write_text(json.dumps(result))
+    return path
+
+
 def test_an_evaluator_under_a_profile_looks_through_the_camera():
     class Modules:
         states = None

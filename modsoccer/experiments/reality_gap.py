@@ -36,6 +36,7 @@ from modsoccer.experiments.job import Job, Outcome
 from modsoccer.experiments.runner import run_jobs
 from modsoccer.experiments.statistics import RESAMPLES, SEED, STATISTICS, Episodes
 from modsoccer.io.atomic import write_json
+from modsoccer.learning.runfolder import RUN_JSON
 from modsoccer.perception import adaptive, profiles, reality
 from modsoccer.perception.projection import Projector
 
@@ -130,6 +131,25 @@ def method_folders(experiment: str | Path, methods: tuple[str, ...] | None = Non
     if not found:
         raise UsageError(f"{root} holds no finished coordinator (seed*/METHOD/{EVALUATION})")
     return found
+
+
+def learned_randomised(folder: Path, result: dict | None = None) -> bool:
+    """Whether the coordinator in ``folder`` (its ``evaluation.json``, ``result`` if given)
+    or one of the modules it coordinates learned with domain randomisation (``randomise``).
+
+    A module is read where the evaluation names it, else in the experiment's own
+    ``seed<S>/modules/<module>`` (where it moved with the folder).
+    """
+    result = read_result(folder / EVALUATION) if result is None else result
+    if (result or {}).get("settings", {}).get("randomise"):
+        return True
+    for name, path in (result or {}).get("modules", {}).items():
+        for run in (Path(path) / RUN_JSON, folder.parent / "modules" / name / RUN_JSON):
+            if run.is_file():
+                if json.loads(run.read_text()).get("settings", {}).get("randomise"):
+                    return True
+                break
+    return False
 
 
 def evaluate_folder(
@@ -263,6 +283,9 @@ def evaluate_methods(
         else:
             runs[world].setdefault(folder.name, []).append(result["metrics"])
     out = {"episodes": episodes, "vision": vision, "worlds": worlds, "runs": runs}
+    # Tables learned with domain randomisation are told apart from those learned clean.
+    randomised = sorted({f.name for f in folders if learned_randomised(f)})
+    out |= {"randomised": randomised} if randomised else {}
     return out | ({"failed": failed} if failed else {})
 
 
@@ -323,7 +346,7 @@ def merge(sources: list[str | Path]) -> dict:
                     label += f" / {result.get('settings', {}).get('perception', 'projected')}"
                 if result.get("vision", "fixed") != "fixed":
                     label += f" / {result['vision']}"
-                if result.get("settings", {}).get("randomise"):
+                if learned_randomised(folder, result):
                     label += " / randomised"
                 runs.setdefault(label, {}).setdefault(folder.name, []).append(result)
             continue
@@ -333,10 +356,12 @@ def merge(sources: list[str | Path]) -> dict:
             raise UsageError(
                 f"{path}: not a gap methods result (JSON) or a reproduce folder"
             ) from None
+        randomised = set(result.get("randomised", ()))
         for world, methods in result["runs"].items():
             label = world if result["vision"] == "fixed" else f"{world} / {result['vision']}"
             for method, metrics in methods.items():
-                runs.setdefault(label, {}).setdefault(method, []).extend(metrics)
+                own = f"{label} / randomised" if method in randomised else label
+                runs.setdefault(own, {}).setdefault(method, []).extend(metrics)
     return runs
 
 
