@@ -377,6 +377,27 @@ def _written(path, result: dict):
     return path
 
 
+def test_the_share_of_the_gap_a_remedy_closes(tmp_path):
+    # Clean scores all four episodes, lab the last two, adaptive vision three: it closes half
+    # of lab's gap; a remedy that changes nothing closes none of it, in every resample.
+    clean = _per([1, 1, 1, 1], [1, 1, 1, 1])
+    fixed = _result("fixed", {"clean": [clean], "lab": [_per([0, 0, 1, 1], [1, 1, 1, 1])]})
+    better = _result("adaptive", {"lab": [_per([1, 0, 1, 1], [1, 1, 1, 1])]})
+    same = _result("calibrated", {"lab": [_per([0, 0, 1, 1], [1, 1, 1, 1])]})
+    files = [_written(tmp_path / f"{n}.json", r) for n, r in
+             (("fixed", fixed), ("better", better), ("same", same))]  # fmt: skip
+    rows = reality_gap.closed_gaps(reality_gap.merge(files))
+    success = {r["remedy"]: r for r in rows if r["statistic"] == "success_pct"}
+    assert set(success) == {"lab / adaptive", "lab / calibrated"}
+    half = success["lab / adaptive"]
+    assert (half["clean"], half["gap"], half["remedied"]) == (100.0, 50.0, 75.0)
+    assert half["closed"] == pytest.approx(0.5)
+    assert half["closed_ci"][0] <= 0.5 <= half["closed_ci"][1]
+    assert success["lab / calibrated"]["closed"] == 0.0
+    assert success["lab / calibrated"]["closed_ci"] == [0.0, 0.0]
+    assert main(["gap", "table", *(f"--result={f}" for f in files), "--json"]) == 0
+
+
 def test_an_evaluator_under_a_profile_looks_through_the_camera():
     class Modules:
         states = None

@@ -322,6 +322,78 @@ def drops(runs: dict, baseline: str = "clean") -> list[dict]:
     return rows
 
 
+def closed_gaps(runs: dict, baseline: str = "clean", confidence: float = 0.95) -> list[dict]:
+    """How much of each world's gap each remedy closes: for a label ``W`` of ``runs`` (label
+    -> method -> per-run metrics) and each label ``W / ...`` (a remedy under ``W``: another
+    vision, tables learned randomised), the share ``(remedy - W) / (baseline - W)`` of the six
+    methods' mean figure, with a paired bootstrap interval (every method's runs resampled by
+    the same episodes under the three labels: they are the same held-out episodes).
+
+    Only methods all three labels have count, each run cut to the episodes all three have.
+    Returns one row per (world, remedy, statistic).
+    """
+    rows = []
+    for world in sorted(runs):
+        if world == baseline or " / " in world or baseline not in runs:
+            continue
+        for remedy in sorted(label for label in runs if label.startswith(f"{world} / ")):
+            labels = (baseline, world, remedy)
+            methods = sorted(set.intersection(*(set(runs[label]) for label in labels)))
+            if not methods:
+                continue
+            triples = []  # (method's runs under each label), cut to common episodes
+            for method in methods:
+                per_label = [[Episodes.of(m) for m in runs[label][method]] for label in labels]
+                count = min(len(r) for r in per_label)
+                cut = []
+                for k in range(count):
+                    n = min(len(r[k].scored) for r in per_label)
+                    cut.append([_first(r[k], n) for r in per_label])
+                triples.append(cut)
+            rng = np.random.default_rng(SEED)
+            draws = [[rng.integers(len(c[0].scored), size=(RESAMPLES, len(c[0].scored)))
+                      for c in cut] for cut in triples]  # fmt: skip
+            for stat in ("success_pct", "steps_to_collision"):
+                fn = STATISTICS[stat]
+                c, w, r = (_mean_level(triples, None, i, fn)[0] for i in range(3))
+                cs, ws, rs = (_mean_level(triples, draws, i, fn) for i in range(3))
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    shares = (rs - ws) / (cs - ws)
+                tail = 100.0 * (1.0 - confidence) / 2.0
+                finite = shares[np.isfinite(shares)]
+                # No gap in any resample (the world costs nothing here): nothing to close.
+                low, high = np.percentile(finite, [tail, 100.0 - tail]) if finite.size else (
+                    np.nan, np.nan)  # fmt: skip
+                rows.append(
+                    {
+                        "world": world,
+                        "remedy": remedy,
+                        "statistic": stat,
+                        "methods": methods,
+                        "clean": float(c),
+                        "gap": float(w),
+                        "remedied": float(r),
+                        "closed": float((r - w) / (c - w)) if c != w else float("nan"),
+                        "closed_ci": [float(low), float(high)],
+                    }
+                )
+    return rows
+
+
+def _mean_level(triples: list, draws: list | None, i: int, fn) -> np.ndarray:
+    """The ``i``-th label's figure ``fn`` of :func:`closed_gaps`' runs, the mean over methods
+    of their runs' mean: on the resampled episodes ``draws``, or on all of them (``None``).
+    """
+    per_method = []
+    for m, cut in enumerate(triples):
+        per_run = [
+            fn(c[i], np.arange(len(c[i].scored))[None] if draws is None else draws[m][k])
+            for k, c in enumerate(cut)
+        ]
+        per_method.append(np.nanmean(np.stack(per_run), axis=0))
+    return np.nanmean(np.stack(per_method), axis=0)
+
+
 def _first(run: Episodes, n: int) -> Episodes:
     """A run's first ``n`` episodes."""
     cut = (None if a is None else a[:n] for a in (run.primitives, run.collisions))
@@ -432,10 +504,13 @@ def run(args) -> int:
     elif args.what == "table":
         if not args.result:
             raise UsageError("gap table needs --result FILE (repeat for several)")
-        result = {"rows": drops(merge(args.result))}
+        merged = merge(args.result)
+        result = {"rows": drops(merged), "closed": closed_gaps(merged)}
         if not args.json:
             for row in result["rows"]:
                 print(_row_line(row))
+            for row in result["closed"]:
+                print(_closed_line(row))
     else:
         if not args.experiment:
             raise UsageError("gap methods needs --experiment DIR (a modsoccer reproduce folder)")
@@ -491,6 +566,15 @@ def _progress(world: str, folder: Path, metrics: dict) -> None:
         f"  {world} {folder.parent.name}/{folder.name}: success {metrics['success_pct']:.1f} %, "
         f"steps to collision {metrics.get('mean_steps_to_collision', float('nan')):.1f}",
         flush=True,
+    )
+
+
+def _closed_line(row: dict) -> str:
+    lo, hi = row["closed_ci"]
+    return (
+        f"{row['remedy']} closes {100 * row['closed']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] of "
+        f"{row['world']}'s gap in {row['statistic']} (mean of {len(row['methods'])} methods: "
+        f"clean {row['clean']:.1f}, {row['world']} {row['gap']:.1f}, with it {row['remedied']:.1f})"
     )
 
 
