@@ -292,6 +292,11 @@ def test_a_module_learns_in_the_randomised_world_and_is_evaluated_in_the_clean_o
     TrainSettings(module="avoid", perception="camera", randomise={"jpeg": [60, 90]}).check()
     with pytest.raises(UsageError):
         TrainSettings(module="shoot", randomise={"gravity": [0, 1]})
+    # From the command line (--set randomise.NAME=...), as text.
+    for text in ("1.5:1.5", "[1.5, 1.5]"):
+        assert TrainSettings(module="avoid", randomise={"keeper_speed": text}) == settings
+    with pytest.raises(UsageError):
+        TrainSettings(module="avoid", randomise={"keeper_speed": "fast"})
 
 
 def test_the_projected_path_delays_its_percepts_as_the_camera_its_frames():

@@ -307,13 +307,17 @@ def describe() -> list[str]:
 
 def from_ranges(ranges: dict | None) -> Profile:
     """The profile over ``clean`` of ``ranges`` (perturbation -> ``[low, high]``, as a
-    settings table holds them: domain randomisation's).
+    settings table holds them: domain randomisation's; or ``"low:high"``, as ``--set
+    randomise.NAME=low:high`` gives it).
 
     Raises:
         UsageError: An unknown perturbation or a bad range, in one line.
     """
     parts = ["clean"]
     for name, span in (ranges or {}).items():
+        if isinstance(span, str):  # from the command line: "low:high" or "[low, high]"
+            parts.append(f"{name}={span.strip().strip('[]').replace(',', ':').replace(' ', '')}")
+            continue
         lo, hi = (span, span) if isinstance(span, int | float) else span
         parts.append(f"{name}={_fmt(float(lo))}:{_fmt(float(hi))}")
     return profile(",".join(parts))
