@@ -303,12 +303,7 @@ def drops(runs: dict, baseline: str = "clean") -> list[dict]:
             row["episodes"] = int(sum(len(e.scored) for e in eps))
             base = runs.get(baseline, {}).get(method)
             if base is not None:
-                # Runs are in seed order in every source: a label with fewer runs (seed 0
-                # alone) is paired with the baseline's first ones.
-                pairs = list(zip(base, eps, strict=False))
-                n = [min(len(Episodes.of(m).scored), len(e.scored)) for m, e in pairs]
-                base = [_first(Episodes.of(m), k) for (m, _), k in zip(pairs, n, strict=True)]
-                paired = [_first(e, k) for (_, e), k in zip(pairs, n, strict=True)]
+                base, paired = _common([Episodes.of(m) for m in base], eps)
             for stat in ("success_pct", "steps_to_collision"):
                 fn = STATISTICS[stat]
                 row[stat] = float(
@@ -341,15 +336,10 @@ def closed_gaps(runs: dict, baseline: str = "clean", confidence: float = 0.95) -
             methods = sorted(set.intersection(*(set(runs[label]) for label in labels)))
             if not methods:
                 continue
-            triples = []  # (method's runs under each label), cut to common episodes
+            triples = []  # per method, per run: its three labels' episodes, cut alike
             for method in methods:
                 per_label = [[Episodes.of(m) for m in runs[label][method]] for label in labels]
-                count = min(len(r) for r in per_label)
-                cut = []
-                for k in range(count):
-                    n = min(len(r[k].scored) for r in per_label)
-                    cut.append([_first(r[k], n) for r in per_label])
-                triples.append(cut)
+                triples.append([list(run) for run in zip(*_common(*per_label), strict=True)])
             rng = np.random.default_rng(SEED)
             draws = [[rng.integers(len(c[0].scored), size=(RESAMPLES, len(c[0].scored)))
                       for c in cut] for cut in triples]  # fmt: skip
@@ -392,6 +382,17 @@ def _mean_level(triples: list, draws: list | None, i: int, fn) -> np.ndarray:
         ]
         per_method.append(np.nanmean(np.stack(per_run), axis=0))
     return np.nanmean(np.stack(per_method), axis=0)
+
+
+def _common(*labels: list[Episodes]) -> list[list[Episodes]]:
+    """Several labels' runs paired for comparison: runs are in seed order in every source, so
+    a label with fewer runs (seed 0 alone) is paired with the others' first ones, and each
+    run is cut to the episodes all labels have (a profile's episodes are the clean ones,
+    perturbed). One list of runs per label.
+    """
+    runs = list(zip(*labels, strict=False))
+    cut = [[_first(r, min(len(x.scored) for x in run)) for r in run] for run in runs]
+    return [[run[i] for run in cut] for i in range(len(labels))]
 
 
 def _first(run: Episodes, n: int) -> Episodes:
